@@ -1,0 +1,38 @@
+# Set-up and everyday commands. `make demo` and `make test` need nothing installed by hand.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: venv demo test test-fast lint bench clean figures
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/lsmstudy case studies/demo-case.toml --output results/demo/demo-case.nc
+
+test: $(STAMP)
+	$(BIN)/ruff check lsmstudy tests benchmarks
+	$(BIN)/ruff format --check lsmstudy tests benchmarks
+	$(BIN)/python -m pytest -q
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: $(STAMP)
+	$(BIN)/ruff check lsmstudy tests benchmarks
+	$(BIN)/ruff format --check lsmstudy tests benchmarks
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/kernel.py
+	$(BIN)/python benchmarks/memory.py
+	$(BIN)/python benchmarks/compile.py
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

@@ -1,0 +1,16 @@
+"""lsmstudy: parameter studies of shock fracture in porous ceramics (2D lattice-spring model).
+
+Heavy modules (numba, xarray, dask) load only when used, so the CLI starts fast.
+"""
+
+__version__ = "0.1.0"
+MODEL_VERSION = "1"
+
+__all__ = ["simulate", "__version__", "MODEL_VERSION"]
+
+
+def simulate(case, threads=None, progress=None):
+    """Run one case (a nested mapping; see README) and return an xarray Dataset."""
+    from .simulate import simulate as _simulate
+
+    return _simulate(case, threads=threads, progress=progress)

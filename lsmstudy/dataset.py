@@ -1,0 +1,114 @@
+"""The output variables, each declared once (dims, units, long name), and netCDF in and out.
+
+Every dataset lsmstudy writes takes its metadata from :data:`VARIABLES`; a name not declared
+here cannot be written. Energies are per unit thickness (J m-1), as every extensive quantity of
+the 2D model.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+# name: (dims, units, long_name)
+VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
+    "time": (("time",), "s", "time since impact"),
+    "probe": (("probe",), "m", "depth of the probe plane below the impact face"),
+    "depth": (("depth",), "m", "depth of the slab centre below the impact face"),
+    "free_surface_velocity": (("time",), "m s-1", "mean x-velocity of the rear row"),
+    "probe_velocity": (("probe", "time"), "m s-1", "mean x-velocity in a 2d slab at the probe"),
+    "probe_stress": (("probe", "time"), "Pa",
+                     "mean virial stress sigma_xx in a 2d slab at the probe, compression "
+                     "positive"),
+    "kinetic_energy": (("time",), "J m-1", "kinetic energy, translation and rotation"),
+    "strain_energy": (("time",), "J m-1", "strain energy of bonds and contacts"),
+    "fracture_energy": (("time",), "J m-1", "energy released by broken bonds"),
+    "friction_energy": (("time",), "J m-1", "energy dissipated by contact friction"),
+    "damping_energy": (("time",), "J m-1", "energy dissipated by bond dashpots"),
+    "absorbed_energy": (("time",), "J m-1", "energy absorbed by the rear dashpot"),
+    "drive_work": (("time",), "J m-1", "work done on the sample by the piston"),
+    "energy_error": (("time",), "1",
+                     "|kinetic + strain + dissipated - initial - drive work| / "
+                     "(initial + drive work)"),
+    "damage_fraction": (("time",), "1", "broken / initial bonds in the target"),
+    "wall_time": ((), "s", "wall-clock time of the whole run"),
+    "loop_time": ((), "s", "wall-clock time of the time loop alone"),
+    "compile_time": ((), "s", "numba compilation (or cache load) time of this process"),
+    "n_particles": ((), "1", "number of particles (flyer and target)"),
+    "n_bonds": ((), "1", "number of bonds at the start"),
+    "n_steps": ((), "1", "number of time steps"),
+    "particle_steps_per_second": ((), "s-1", "particles times steps per second of the time loop"),
+    "time_step": ((), "s", "time step dt"),
+    "max_time_step_factor": ((), "1", "largest stable time-step factor of this lattice"),
+    "sample_length": ((), "m", "distance from the impact face to the rear row"),
+    "flyer_thickness": ((), "m", "flyer thickness as built (0 for a piston)"),
+    "longitudinal_wave_speed": ((), "m s-1", "long-wave longitudinal speed c_L of the lattice"),
+    "shear_wave_speed": ((), "m s-1", "long-wave shear speed c_S of the lattice"),
+    "n_contact_rebuilds": ((), "1", "contact pair-list rebuilds"),
+    "pullback_velocity": ((), "m s-1", "free-surface velocity drop from first peak to minimum"),
+    "spall_strength": ((), "Pa", "spall strength rho c_L du / 2"),
+    "max_energy_error": ((), "1", "largest energy_error of the run"),
+}
+
+
+def flatten_case(case: dict, prefix: str = "") -> dict:
+    """{"sample": {"length": 1}} -> {"sample.length": 1}; None and bools as strings."""
+    out = {}
+    for key, value in case.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_case(value, name + "."))
+        elif value is None:
+            out[name] = "none"
+        elif isinstance(value, bool):
+            out[name] = "true" if value else "false"
+        else:
+            out[name] = value
+    return out
+
+
+def make_dataset(data: dict, coords: dict, case: dict, attrs: dict | None = None):
+    """An xarray Dataset from arrays named in VARIABLES, with the case in its attributes."""
+    import xarray as xr
+
+    def var(name, value):
+        if name not in VARIABLES:
+            raise KeyError(f"{name!r} is not a declared output variable")
+        dims, units, long_name = VARIABLES[name]
+        return xr.Variable(dims, np.asarray(value), {"units": units, "long_name": long_name})
+
+    ds = xr.Dataset(
+        {k: var(k, v) for k, v in data.items()},
+        coords={k: var(k, v) for k, v in coords.items()},
+    )
+    ds.attrs["Conventions"] = "CF-1.8"
+    ds.attrs["title"] = "lsmstudy lattice-spring plate-impact case"
+    ds.attrs["case"] = json.dumps(case, sort_keys=True)
+    for key, value in flatten_case(case).items():
+        ds.attrs[f"case.{key}"] = value
+    ds.attrs.update(attrs or {})
+    return ds
+
+
+def write_netcdf(ds, path: str | os.PathLike) -> Path:
+    """Write atomically: a temporary file in the same folder, then an atomic rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.close(fd)
+    try:
+        ds.to_netcdf(tmp, engine="netcdf4")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def case_of(ds) -> dict:
+    """The resolved case stored in a dataset."""
+    return json.loads(ds.attrs["case"])

@@ -1,0 +1,234 @@
+"""Contacts between particles that touch without an intact bond (MODEL.md section 5).
+
+Normal: F_n = k_n (l - d) for l < d (repulsive only). Friction: regularised Coulomb on the
+slip v_t = (v_j - v_i) . t - (d/2)(omega_i + omega_j),
+    F_t = mu |F_n| v_t / max(|v_t|, v_eps),  |F_t| <= 1/2 m_eff |v_t| / dt  (m_eff = m/6),
+force +F_t t on i, -F_t t on j, torque +(d/2) F_t on both; its power -F_t v_t <= 0.
+
+Only candidates (particles short of a full set of intact bonds) can meet a particle they are not
+bonded to. Pairs of candidates closer than d + skin form the pair list; it is rebuilt when a
+candidate has moved more than skin/2 since the last build. y is periodic with the minimum image
+when width > 0.
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+
+from . import JIT
+
+
+@nb.njit(inline="always", **JIT)
+def min_image(dy, width):
+    if width > 0.0:
+        dy -= width * np.rint(dy / width)
+    return dy
+
+
+@nb.njit(**JIT)
+def bonded(i, j, nbr_start, nbr_bond, bi, bj, state):
+    """True when i and j share an intact bond."""
+    for k in range(nbr_start[i], nbr_start[i + 1]):
+        b = nbr_bond[k]
+        if state[b] == 1 and (bi[b] == j or bj[b] == j):
+            return True
+    return False
+
+
+@nb.njit(**JIT)
+def build_pairs(cand, n_cand, x, y, width, cutoff, nbr_start, nbr_bond, bi, bj, state,
+                pair_i, pair_j, ref_x, ref_y):
+    """Fill pair_i/pair_j with unbonded candidate pairs closer than ``cutoff``.
+
+    Returns the number of pairs, or minus the number needed when the buffers are too small
+    (nothing is lost: the caller grows the buffers and calls again). Records each candidate's
+    position in ref_x/ref_y for the skin test.
+    """
+    cap = pair_i.shape[0]
+    n = 0
+    for q in range(n_cand):
+        p = cand[q]
+        ref_x[p] = x[p]
+        ref_y[p] = y[p]
+    if n_cand < 2:
+        return 0
+    cut2 = cutoff * cutoff
+    x_lo = np.inf
+    x_hi = -np.inf
+    y_lo = np.inf
+    y_hi = -np.inf
+    for q in range(n_cand):
+        p = cand[q]
+        x_lo = min(x_lo, x[p])
+        x_hi = max(x_hi, x[p])
+        yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
+        y_lo = min(y_lo, yy)
+        y_hi = max(y_hi, yy)
+    ncx = max(1, int((x_hi - x_lo) / cutoff))
+    if width > 0.0:
+        ncy = int(width / cutoff)
+        periodic = ncy >= 3
+        if not periodic:
+            ncy = 1
+        sy = width / ncy
+        y_lo = 0.0
+    else:
+        ncy = max(1, int((y_hi - y_lo) / cutoff))
+        periodic = False
+        sy = max((y_hi - y_lo) / ncy, cutoff)
+    sx = max((x_hi - x_lo) / ncx, cutoff)
+    n_cells = ncx * ncy
+    head = np.zeros(n_cells + 1, np.int64)
+    cell = np.empty(n_cand, np.int64)
+    for q in range(n_cand):
+        p = cand[q]
+        yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
+        cx = min(int((x[p] - x_lo) / sx), ncx - 1)
+        cy = min(int((yy - y_lo) / sy), ncy - 1)
+        cell[q] = cx * ncy + cy
+        head[cell[q] + 1] += 1
+    for c in range(n_cells):
+        head[c + 1] += head[c]
+    fill = head[:-1].copy()
+    order = np.empty(n_cand, np.int64)
+    for q in range(n_cand):
+        order[fill[cell[q]]] = q
+        fill[cell[q]] += 1
+    for q in range(n_cand):
+        p = cand[q]
+        c = cell[q]
+        cx = c // ncy
+        cy = c % ncy
+        for ox in range(-1, 2):
+            ux = cx + ox
+            if ux < 0 or ux >= ncx:
+                continue
+            for oy in range(-1, 2):
+                uy = cy + oy
+                if periodic:
+                    uy = uy % ncy
+                elif uy < 0 or uy >= ncy:
+                    continue
+                if ncy == 1 and oy != 0:
+                    continue
+                u = ux * ncy + uy
+                for k in range(head[u], head[u + 1]):
+                    r = cand[order[k]]
+                    if r <= p:
+                        continue
+                    dx = x[r] - x[p]
+                    dy = min_image(y[r] - y[p], width)
+                    if dx * dx + dy * dy >= cut2:
+                        continue
+                    if bonded(p, r, nbr_start, nbr_bond, bi, bj, state):
+                        continue
+                    if n < cap:
+                        pair_i[n] = p
+                        pair_j[n] = r
+                    n += 1
+    if n > cap:
+        return -n
+    return n
+
+
+@nb.njit(**JIT)
+def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
+    h2 = half_skin * half_skin
+    for q in range(n_cand):
+        p = cand[q]
+        dx = x[p] - ref_x[p]
+        dy = y[p] - ref_y[p]
+        if dx * dx + dy * dy > h2:
+            return True
+    return False
+
+
+@nb.njit(**JIT)
+def accumulate_contact_forces(n_pairs, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq,
+                              k_n, d, width, mu, v_eps, ft_cap, rotation):
+    """Add contact forces; store each pair's tangential force in pair_ft (0 when apart).
+
+    ft_cap is 1/2 m_eff / dt: |F_t| <= ft_cap |v_t|. Returns the contact strain energy.
+    """
+    u = 0.0
+    for q in range(n_pairs):
+        i = pair_i[q]
+        j = pair_j[q]
+        rx = x[j] - x[i]
+        ry = min_image(y[j] - y[i], width)
+        l2 = rx * rx + ry * ry
+        pair_ft[q] = 0.0
+        if l2 >= d * d:
+            continue
+        l = math.sqrt(l2)
+        nx = rx / l
+        ny = ry / l
+        fn = k_n * (l - d)
+        u += 0.5 * k_n * (l - d) * (l - d)
+        gx = fn * nx
+        gy = fn * ny
+        if mu > 0.0:
+            vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
+            if rotation:
+                vt -= 0.5 * d * (om[i] + om[j])
+            ft = mu * abs(fn) * vt / max(abs(vt), v_eps)
+            cap = ft_cap * abs(vt)
+            if abs(ft) > cap:
+                ft = math.copysign(cap, ft)
+            pair_ft[q] = ft
+            gx -= ft * ny
+            gy += ft * nx
+            if rotation:
+                tq[i] += 0.5 * d * ft
+                tq[j] += 0.5 * d * ft
+        fx[i] += gx
+        fy[i] += gy
+        fx[j] -= gx
+        fy[j] -= gy
+    return u
+
+
+@nb.njit(**JIT)
+def friction_power(n_pairs, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width, rotation):
+    """Dissipated power sum F_t v_t with the velocities passed (the full-step ones)."""
+    p = 0.0
+    for q in range(n_pairs):
+        ft = pair_ft[q]
+        if ft == 0.0:
+            continue
+        i = pair_i[q]
+        j = pair_j[q]
+        rx = x[j] - x[i]
+        ry = min_image(y[j] - y[i], width)
+        l = math.sqrt(rx * rx + ry * ry)
+        nx = rx / l
+        ny = ry / l
+        vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
+        if rotation:
+            vt -= 0.5 * d * (om[i] + om[j])
+        p += ft * vt
+    return p
+
+
+@nb.njit(**JIT)
+def contact_virial_xx(n_pairs, pair_i, pair_j, pair_ft, slab, n_slabs, x, y, k_n, d, width):
+    """Per-slab sum of 1/2 r_x F_i,x over contacts with an end in that slab (friction too)."""
+    out = np.zeros(n_slabs)
+    for q in range(n_pairs):
+        i = pair_i[q]
+        j = pair_j[q]
+        if slab[i] < 0 and slab[j] < 0:
+            continue
+        rx = x[j] - x[i]
+        ry = min_image(y[j] - y[i], width)
+        l2 = rx * rx + ry * ry
+        if l2 >= d * d:
+            continue
+        l = math.sqrt(l2)
+        g = rx * (k_n * (l - d) * rx / l - pair_ft[q] * ry / l)
+        if slab[i] >= 0:
+            out[slab[i]] += 0.5 * g
+        if slab[j] >= 0:
+            out[slab[j]] += 0.5 * g
+    return out

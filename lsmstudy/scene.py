@@ -1,0 +1,151 @@
+"""The plate-impact scene (MODEL.md section 6): a resolved case built into an initial state.
+
+The target occupies lattice rows 0 .. n_rows-1 (the impact face is row 0, at x = 0); a flyer
+occupies rows -n_flyer .. -1 and continues the lattice, so its front row touches the target at
+t = 0 with no bond across the face. A piston instead moves row 0 at constant velocity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .case import AUTO, CaseError
+from .lattice import ROW_SPACING, Lattice, bond_chunks, neighbour_table, triangular_lattice
+from .materials import Material, Springs, resolve_material, springs
+from .stability import max_time_step_factor
+
+
+class TimeStepError(CaseError):
+    """A time-step factor above the lattice's stability limit."""
+
+
+@dataclass
+class Scene:
+    """Everything one case needs to run. Per-particle arrays are [n], per-bond [n_bonds]."""
+
+    case: dict
+    material: Material
+    springs: Springs
+    lattice: Lattice
+    velocity0: np.ndarray  # [n, 2] initial velocity, m/s
+    inv_mass: np.ndarray  # [n] 1/kg; 0 for a piston row
+    bond_state: np.ndarray  # [n_bonds] uint8, 1 intact
+    bond_energy_limit: np.ndarray  # [n_bonds] E_b, J (per m thickness)
+    chunk_start: np.ndarray
+    nbr_start: np.ndarray
+    nbr_bond: np.ndarray
+    coordination: np.ndarray  # [n] intact bonds at t = 0
+    is_target: np.ndarray  # [n] bool
+    rear_idx: np.ndarray  # particles of the rear row
+    piston_idx: np.ndarray  # particles driven by the piston
+    n_target_rows: int
+    length: float  # impact face to rear row, m
+    flyer_length: float  # flyer thickness as built, m (0 for a piston)
+    dt: float
+    time_step_factor: float
+    max_time_step_factor: float
+    end_time: float
+    output_interval: float
+    rotation: bool
+    contacts: bool
+    fracture: bool
+    gamma: float
+    friction_velocity: float
+    rear_impedance: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def n_particles(self) -> int:
+        return self.lattice.n_particles
+
+
+def _is_uniform_in_y(case: dict) -> bool:
+    return (case["voids"]["porosity"] == 0 and case["grains"]["size"] == 0
+            and case["fracture"]["weibull_modulus"] == 0)
+
+
+def build_scene(case: dict) -> Scene:
+    """Build the initial state of a resolved case (see ``lsmstudy.case.resolve_case``)."""
+    mat = resolve_material({k: v for k, v in case["material"].items()
+                            if v is not None and k != "plane"})
+    spr = springs(mat, case["sample"]["particle_diameter"], case["material"]["plane"])
+    d = spr.d
+    h = ROW_SPACING * d
+    s, drv, num = case["sample"], case["drive"], case["numerics"]
+    n_rows = max(4, round(s["length"] / h) + 1)
+    n_cols = max(3, round(s["width"] / d))
+    n_flyer = max(2, round(drv["thickness"] / h)) if drv["kind"] == "flyer" else 0
+    lat = triangular_lattice(-n_flyer, n_flyer + n_rows, n_cols, d, periodic=True)
+    # no bond crosses the impact face: flyer and target meet by contact only
+    lat.keep_bonds(~((lat.row[lat.bond_i] < 0) ^ (lat.row[lat.bond_j] < 0)))
+    n = lat.n_particles
+    is_target = lat.row >= 0
+    v0 = np.zeros((n, 2))
+    inv_mass = np.full(n, 1.0 / spr.mass)
+    piston_idx = np.zeros(0, np.int64)
+    if drv["kind"] == "flyer":
+        v0[~is_target, 0] = drv["velocity"]
+    else:
+        piston_idx = np.flatnonzero(lat.row == 0)
+        v0[piston_idx, 0] = drv["velocity"]
+        inv_mass[piston_idx] = 0.0
+    rear_idx = np.flatnonzero(lat.row == n_rows - 1)
+
+    crit = case["fracture"]["criterion"]
+    if crit == "griffith":
+        e_b = mat.fracture_energy * d / 2.0
+    elif crit == "strain":
+        e_b = 0.5 * spr.k_n * (case["fracture"]["critical_strain"] * d) ** 2
+    else:
+        e_b = math.inf
+    bond_energy_limit = np.full(lat.n_bonds, e_b)
+    bond_state = np.ones(lat.n_bonds, np.uint8)
+
+    rotation = num["rotation"]
+    if rotation == AUTO:
+        rotation = not (_is_uniform_in_y(case) and crit == "none")
+    contacts = num["contacts"]
+    if contacts == AUTO:
+        contacts = drv["kind"] == "flyer" or crit != "none" or case["voids"]["porosity"] > 0
+
+    c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
+    c = num["time_step_factor"]
+    if c > c_max:
+        raise TimeStepError(
+            "numerics.time_step_factor",
+            f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
+            f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
+            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.")
+    dt = c * d / spr.c_l
+    length = (n_rows - 1) * h
+    flyer_length = n_flyer * h
+    end_time = num["end_time"]
+    if end_time == AUTO:
+        # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
+        # piston: arrival plus as long again
+        end_time = (length + 4 * flyer_length) / spr.c_l if n_flyer else 2 * length / spr.c_l
+    out_dt = case["outputs"]["output_interval"]
+    if out_dt == AUTO:
+        out_dt = end_time / 400
+    out_dt = max(out_dt, dt)
+    v_eps = num["friction_velocity"]
+    if v_eps == AUTO:
+        v_eps = 0.05 * drv["velocity"]
+    gamma = 2.0 * num["damping_ratio"] * math.sqrt(spr.k_n * spr.mass / 2.0)
+    rear_impedance = mat.density * spr.c_l * d if s["rear"] == "absorbing" else 0.0
+
+    nbr_start, nbr_bond, coordination = neighbour_table(n, lat.bond_i, lat.bond_j)
+    return Scene(
+        case=case, material=mat, springs=spr, lattice=lat, velocity0=v0, inv_mass=inv_mass,
+        bond_state=bond_state, bond_energy_limit=bond_energy_limit,
+        chunk_start=bond_chunks(lat.bond_row(), lat.row_start, lat.n_rows),
+        nbr_start=nbr_start, nbr_bond=nbr_bond, coordination=coordination,
+        is_target=is_target, rear_idx=rear_idx, piston_idx=piston_idx, n_target_rows=n_rows,
+        length=length, flyer_length=flyer_length, dt=dt, time_step_factor=c,
+        max_time_step_factor=c_max, end_time=float(end_time), output_interval=float(out_dt),
+        rotation=bool(rotation), contacts=bool(contacts), fracture=crit != "none", gamma=gamma,
+        friction_velocity=float(v_eps), rear_impedance=rear_impedance,
+    )
