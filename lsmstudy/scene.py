@@ -93,7 +93,22 @@ def build_scene(case: dict) -> Scene:
         v0[piston_idx, 0] = drv["velocity"]
         inv_mass[piston_idx] = 0.0
     rear_idx = np.flatnonzero(lat.row == n_rows - 1)
+    return assemble_scene(case, mat, spr, lat, v0, inv_mass, is_target, rear_idx, piston_idx,
+                          n_rows, (n_rows - 1) * h, n_flyer * h)
 
+
+def assemble_scene(case: dict, mat: Material, spr: Springs, lat: Lattice, v0: np.ndarray,
+                   inv_mass: np.ndarray, is_target: np.ndarray, rear_idx: np.ndarray,
+                   piston_idx: np.ndarray, n_rows: int, length: float,
+                   flyer_length: float) -> Scene:
+    """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
+
+    ``build_scene`` calls this for the plate impact; tests call it for other set-ups (two
+    particles, a pulse in a strip).
+    """
+    n = lat.n_particles
+    d = spr.d
+    s, drv, num = case["sample"], case["drive"], case["numerics"]
     crit = case["fracture"]["criterion"]
     if crit == "griffith":
         e_b = mat.fracture_energy * d / 2.0
@@ -120,13 +135,12 @@ def build_scene(case: dict) -> Scene:
             f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
             f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.")
     dt = c * d / spr.c_l
-    length = (n_rows - 1) * h
-    flyer_length = n_flyer * h
     end_time = num["end_time"]
     if end_time == AUTO:
         # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
         # piston: arrival plus as long again
-        end_time = (length + 4 * flyer_length) / spr.c_l if n_flyer else 2 * length / spr.c_l
+        end_time = ((length + 4 * flyer_length) / spr.c_l if flyer_length
+                    else 2 * length / spr.c_l)
     out_dt = case["outputs"]["output_interval"]
     if out_dt == AUTO:
         out_dt = end_time / 400

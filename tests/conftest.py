@@ -1,0 +1,81 @@
+"""Shared helpers: small scenes and direct access to the kernels."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lsmstudy.case import resolve_case
+from lsmstudy.lattice import neighbour_table, triangular_lattice
+from lsmstudy.materials import PRESETS, springs
+from lsmstudy.scene import assemble_scene
+from lsmstudy.simulate import Simulation
+
+ALUMINA = PRESETS["alumina"]
+D = 10e-6
+
+
+def bond_arrays(lat):
+    return {
+        "bi": lat.bond_i,
+        "bj": lat.bond_j,
+        "bimg": lat.bond_image,
+        "bc0": np.cos(lat.bond_angle),
+        "bs0": np.sin(lat.bond_angle),
+    }
+
+
+def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
+    """Bond forces and torques from the numba kernel (fracture off)."""
+    from lsmstudy.kernels.bonds import accumulate_bond_forces
+    from lsmstudy.lattice import bond_chunks
+
+    n = x.size
+    fx, fy, tq = np.zeros(n), np.zeros(n), np.zeros(n)
+    chunks = bond_chunks(lat.bond_row(), lat.row_start, lat.n_rows)
+    state = np.ones(lat.n_bonds, np.uint8) if state is None else state
+    b = bond_arrays(lat)
+    accumulate_bond_forces(
+        chunks, b["bi"], b["bj"], b["bimg"], b["bc0"], b["bs0"], state,
+        np.full(lat.n_bonds, np.inf), x, y, th, np.zeros(n), np.zeros(n), fx, fy, tq,
+        spr.k_n, spr.k_s, spr.d, lat.width, 0.0, rotation, False,
+        np.zeros(chunks.size - 1), np.zeros(chunks.size - 1, np.int64),
+    )
+    return fx, fy, tq
+
+
+def custom_simulation(lat, velocity, case=None, rotation=True, contacts=False, piston_idx=None,
+                      rear_idx=None):
+    """A Simulation of an arbitrary lattice and initial velocity [n, 2]."""
+    case = dict(case or {})
+    num = dict(case.get("numerics", {}))
+    num.setdefault("rotation", rotation)
+    num.setdefault("contacts", contacts)
+    num.setdefault("end_time", 1e-9)
+    case["numerics"] = num
+    case.setdefault("fracture", {"criterion": "none"})
+    case.setdefault("material", {"preset": "alumina", "friction_coefficient": 0.0})
+    case.setdefault("drive", {"kind": "piston", "velocity": 1.0})
+    case.setdefault("sample", {"length": 1e-3, "width": 1e-3, "particle_diameter": lat.d})
+    rc = resolve_case(case)
+    from lsmstudy.materials import resolve_material
+
+    mat = resolve_material({k: v for k, v in rc["material"].items()
+                            if v is not None and k != "plane"})
+    spr = springs(mat, lat.d)
+    n = lat.n_particles
+    scene = assemble_scene(
+        rc, mat, spr, lat, np.asarray(velocity, float), np.full(n, 1.0 / spr.mass),
+        np.ones(n, bool), np.zeros(0, np.int64) if rear_idx is None else rear_idx,
+        np.zeros(0, np.int64) if piston_idx is None else piston_idx, lat.n_rows,
+        float(lat.x.max() - lat.x.min()), 0.0)
+    return Simulation(scene)
+
+
+@pytest.fixture(scope="session")
+def alumina_springs():
+    return springs(ALUMINA, D)
+
+
+__all__ = ["ALUMINA", "D", "bond_arrays", "kernel_forces", "custom_simulation",
+           "neighbour_table", "triangular_lattice"]
