@@ -11,6 +11,6 @@ __all__ = ["simulate", "__version__", "MODEL_VERSION"]
 
 def simulate(case, threads=None, progress=None):
     """Run one case (a nested mapping; see README) and return an xarray Dataset."""
-    from .simulate import simulate as _simulate
+    from .simulation import simulate as _simulate
 
     return _simulate(case, threads=threads, progress=progress)

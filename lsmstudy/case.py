@@ -52,91 +52,223 @@ class Param:
 P = Param
 SCHEMA: dict[str, dict[str, Param]] = {
     "material": {
-        "preset": P("alumina", "str", "", "material preset (alumina, silicon_carbide, "
-                    "boron_carbide); explicit keys below override it", optional=True),
+        "preset": P(
+            "alumina",
+            "str",
+            "",
+            "material preset (alumina, silicon_carbide, "
+            "boron_carbide); explicit keys below override it",
+            optional=True,
+        ),
         "name": P(None, "str", "", "name of a custom material", optional=True),
-        "density": P(None, "float", "kg m-3", "density (from the preset when omitted)",
-                     low=0, low_open=True, optional=True),
-        "youngs_modulus": P(None, "float", "Pa", "Young's modulus", low=0, low_open=True,
-                            optional=True),
-        "poisson_ratio": P(None, "float", "1", "Poisson's ratio (plane strain needs <= 1/4)",
-                           low=-1, high=0.5, low_open=True, high_open=True, optional=True),
-        "fracture_energy": P(None, "float", "J m-2", "fracture energy G_c", low=0,
-                             low_open=True, optional=True),
-        "friction_coefficient": P(None, "float", "1", "Coulomb friction between particles",
-                                  low=0, optional=True),
+        "density": P(
+            None,
+            "float",
+            "kg m-3",
+            "density (from the preset when omitted)",
+            low=0,
+            low_open=True,
+            optional=True,
+        ),
+        "youngs_modulus": P(
+            None, "float", "Pa", "Young's modulus", low=0, low_open=True, optional=True
+        ),
+        "poisson_ratio": P(
+            None,
+            "float",
+            "1",
+            "Poisson's ratio (plane strain needs <= 1/4)",
+            low=-1,
+            high=0.5,
+            low_open=True,
+            high_open=True,
+            optional=True,
+        ),
+        "fracture_energy": P(
+            None, "float", "J m-2", "fracture energy G_c", low=0, low_open=True, optional=True
+        ),
+        "friction_coefficient": P(
+            None, "float", "1", "Coulomb friction between particles", low=0, optional=True
+        ),
         "plane": P("strain", "str", "", "2D idealisation", choices=("strain", "stress")),
     },
     "sample": {
-        "length": P(2e-3, "float", "m", "target length along the impact direction x",
-                    low=0, low_open=True, length=True),
-        "width": P(0.2e-3, "float", "m", "target width along y (periodic)", low=0,
-                   low_open=True, length=True),
-        "particle_diameter": P(10e-6, "float", "m", "particle diameter d (= lattice spacing)",
-                               low=0, low_open=True, length=True),
-        "rear": P("free", "str", "", "rear face: free (reflects) or absorbing (dashpot rho c_L)",
-                  choices=("free", "absorbing")),
+        "length": P(
+            2e-3,
+            "float",
+            "m",
+            "target length along the impact direction x",
+            low=0,
+            low_open=True,
+            length=True,
+        ),
+        "width": P(
+            0.2e-3,
+            "float",
+            "m",
+            "target width along y (periodic)",
+            low=0,
+            low_open=True,
+            length=True,
+        ),
+        "particle_diameter": P(
+            10e-6,
+            "float",
+            "m",
+            "particle diameter d (= lattice spacing)",
+            low=0,
+            low_open=True,
+            length=True,
+        ),
+        "rear": P(
+            "free",
+            "str",
+            "",
+            "rear face: free (reflects) or absorbing (dashpot rho c_L)",
+            choices=("free", "absorbing"),
+        ),
     },
     "drive": {
-        "kind": P("flyer", "str", "", "flyer plate or constant-velocity piston",
-                  choices=("flyer", "piston")),
-        "velocity": P(100.0, "float", "m s-1", "impact (flyer) or piston velocity", low=0,
-                      low_open=True),
-        "thickness": P(0.5e-3, "float", "m", "flyer thickness (flyer only)", low=0,
-                       low_open=True, length=True),
+        "kind": P(
+            "flyer",
+            "str",
+            "",
+            "flyer plate or constant-velocity piston",
+            choices=("flyer", "piston"),
+        ),
+        "velocity": P(
+            100.0, "float", "m s-1", "impact (flyer) or piston velocity", low=0, low_open=True
+        ),
+        "thickness": P(
+            0.5e-3, "float", "m", "flyer thickness (flyer only)", low=0, low_open=True, length=True
+        ),
     },
     "voids": {
-        "porosity": P(0.0, "float", "1", "removed / lattice particles", low=0, high=0.5,
-                      high_open=True),
-        "diameter": P(50e-6, "float", "m", "void diameter D_v (mean, with a spread)", low=0,
-                      low_open=True, length=True),
-        "spread": P(0.0, "float", "1", "lognormal sigma of the void diameter (0: all equal)",
-                    low=0),
+        "porosity": P(
+            0.0, "float", "1", "removed / lattice particles", low=0, high=0.5, high_open=True
+        ),
+        "diameter": P(
+            50e-6,
+            "float",
+            "m",
+            "void diameter D_v (mean, with a spread)",
+            low=0,
+            low_open=True,
+            length=True,
+        ),
+        "spread": P(
+            0.0, "float", "1", "lognormal sigma of the void diameter (0: all equal)", low=0
+        ),
     },
     "grains": {
-        "size": P(0.0, "float", "m", "mean Voronoi grain size (0: no grains)", low=0,
-                  length=True),
-        "boundary_strength": P(1.0, "float", "1", "bond energy factor across a boundary",
-                               low=0, low_open=True),
-        "boundary_stiffness": P(1.0, "float", "1", "spring stiffness factor across a boundary",
-                                low=0, low_open=True),
+        "size": P(0.0, "float", "m", "mean Voronoi grain size (0: no grains)", low=0, length=True),
+        "boundary_strength": P(
+            1.0, "float", "1", "bond energy factor across a boundary", low=0, low_open=True
+        ),
+        "boundary_stiffness": P(
+            1.0, "float", "1", "spring stiffness factor across a boundary", low=0, low_open=True
+        ),
     },
     "fracture": {
-        "criterion": P("griffith", "str", "", "bond breaking: griffith (E_b = G_c d / 2), "
-                       "strain (critical_strain) or none (elastic)",
-                       choices=("griffith", "strain", "none")),
-        "critical_strain": P(0.01, "float", "1", "critical tensile strain (criterion strain)",
-                             low=0, low_open=True),
-        "weibull_modulus": P(0.0, "float", "1", "Weibull modulus of bond-energy disorder "
-                             "(0: none)", low=0),
+        "criterion": P(
+            "griffith",
+            "str",
+            "",
+            "bond breaking: griffith (E_b = G_c d / 2), strain (critical_strain) or none (elastic)",
+            choices=("griffith", "strain", "none"),
+        ),
+        "critical_strain": P(
+            0.01, "float", "1", "critical tensile strain (criterion strain)", low=0, low_open=True
+        ),
+        "weibull_modulus": P(
+            0.0, "float", "1", "Weibull modulus of bond-energy disorder (0: none)", low=0
+        ),
     },
     "numerics": {
         "time_step_factor": P(0.1, "float", "1", "C in dt = C d / c_L", low=0, low_open=True),
-        "end_time": P(AUTO, "float", "s", "simulated time after impact; auto: long enough "
-                      "for the free-surface record", low=0, low_open=True, auto=True),
-        "damping_ratio": P(0.0, "float", "1", "bond dashpot damping ratio zeta", low=0,
-                           high=1),
-        "rotation": P(AUTO, "bool", "", "particle rotation; auto: off only where symmetry "
-                      "keeps every rotation zero", auto=True),
-        "contacts": P(AUTO, "bool", "", "contact search; auto: on where unbonded particles "
-                      "can meet", auto=True),
-        "contact_skin": P(0.3, "float", "1", "contact list skin, in particle diameters",
-                          low=0, low_open=True, high=1),
-        "friction_velocity": P(AUTO, "float", "m s-1", "regularisation v_eps of friction; "
-                               "auto: 5 % of the drive velocity", low=0, low_open=True,
-                               auto=True),
-        "energy_tolerance": P(0.05, "float", "1", "validity guard: largest energy error "
-                              "accepted", low=0, low_open=True),
+        "end_time": P(
+            AUTO,
+            "float",
+            "s",
+            "simulated time after impact; auto: long enough for the free-surface record",
+            low=0,
+            low_open=True,
+            auto=True,
+        ),
+        "damping_ratio": P(0.0, "float", "1", "bond dashpot damping ratio zeta", low=0, high=1),
+        "rotation": P(
+            AUTO,
+            "bool",
+            "",
+            "particle rotation; auto: off only where symmetry keeps every rotation zero",
+            auto=True,
+        ),
+        "contacts": P(
+            AUTO,
+            "bool",
+            "",
+            "contact search; auto: on where unbonded particles can meet",
+            auto=True,
+        ),
+        "contact_skin": P(
+            0.3,
+            "float",
+            "1",
+            "contact list skin, in particle diameters",
+            low=0,
+            low_open=True,
+            high=1,
+        ),
+        "friction_velocity": P(
+            AUTO,
+            "float",
+            "m s-1",
+            "regularisation v_eps of friction; auto: 5 % of the drive velocity",
+            low=0,
+            low_open=True,
+            auto=True,
+        ),
+        "energy_tolerance": P(
+            0.05,
+            "float",
+            "1",
+            "validity guard: largest energy error accepted",
+            low=0,
+            low_open=True,
+        ),
     },
     "outputs": {
-        "output_interval": P(AUTO, "float", "s", "time between samples; auto: end_time/400",
-                             low=0, low_open=True, auto=True),
+        "output_interval": P(
+            AUTO,
+            "float",
+            "s",
+            "time between samples; auto: end_time/400",
+            low=0,
+            low_open=True,
+            auto=True,
+        ),
         "n_probes": P(9, "int", "1", "number of probe planes (0: none)", low=0),
         "bin_rows": P(6, "int", "1", "lattice rows per damage-profile slab", low=1),
-        "severe_damage": P(0.5, "float", "1", "damage above which a slab is severely damaged",
-                           low=0, high=1, low_open=True, high_open=True),
-        "collapse_ratio": P(0.5, "float", "1", "void area ratio below which it is collapsed",
-                            low=0, high=1, low_open=True, high_open=True),
+        "severe_damage": P(
+            0.5,
+            "float",
+            "1",
+            "damage above which a slab is severely damaged",
+            low=0,
+            high=1,
+            low_open=True,
+            high_open=True,
+        ),
+        "collapse_ratio": P(
+            0.5,
+            "float",
+            "1",
+            "void area ratio below which it is collapsed",
+            low=0,
+            high=1,
+            low_open=True,
+            high_open=True,
+        ),
     },
 }
 TOP_LEVEL: dict[str, Param] = {
@@ -170,8 +302,12 @@ def check_value(dotted: str, p: Param, value: Any) -> Any:
         return None
     if p.auto and value == AUTO:
         return AUTO
-    want = {"float": "a number", "int": "a whole number", "str": "a string",
-            "bool": "true or false"}[p.kind]
+    want = {
+        "float": "a number",
+        "int": "a whole number",
+        "str": "a string",
+        "bool": "true or false",
+    }[p.kind]
     if p.auto:
         want += ' or "auto"'
     if p.kind == "float":
@@ -189,8 +325,9 @@ def check_value(dotted: str, p: Param, value: Any) -> Any:
         if not isinstance(value, str):
             raise CaseError(dotted, f"expected {want}, got {value!r}")
         if p.choices and value not in p.choices:
-            raise CaseError(dotted, f"{value!r} is not one of {', '.join(p.choices)}"
-                            f"{nearest(value, p.choices)}")
+            raise CaseError(
+                dotted, f"{value!r} is not one of {', '.join(p.choices)}{nearest(value, p.choices)}"
+            )
     elif p.kind == "bool" and not isinstance(value, bool):
         raise CaseError(dotted, f"expected {want}, got {value!r}")
     if p.kind in ("float", "int"):
@@ -248,26 +385,41 @@ def _check_consistency(c: dict[str, Any]) -> None:
             if p.length and isinstance(v, float) and v > 0 and key != "particle_diameter":
                 limit = 1.0 if section == "sample" else 10 * size
                 if v > limit:
-                    raise CaseError(f"{section}.{key}", f"{v:g} m is larger than the whole "
-                                    f"scene allows ({limit:g} m){_unit_hint(v, limit)}")
+                    raise CaseError(
+                        f"{section}.{key}",
+                        f"{v:g} m is larger than the whole "
+                        f"scene allows ({limit:g} m){_unit_hint(v, limit)}",
+                    )
     if d > 0.25 * s["length"]:
-        raise CaseError("sample.particle_diameter", f"{d:g} m leaves fewer than 4 particles "
-                        f"along the sample length {s['length']:g} m")
+        raise CaseError(
+            "sample.particle_diameter",
+            f"{d:g} m leaves fewer than 4 particles along the sample length {s['length']:g} m",
+        )
     if s["width"] < 3 * d:
-        raise CaseError("sample.width", f"{s['width']:g} m is less than 3 particle diameters "
-                        f"({3 * d:g} m)")
+        raise CaseError(
+            "sample.width", f"{s['width']:g} m is less than 3 particle diameters ({3 * d:g} m)"
+        )
     if c["drive"]["kind"] == "flyer" and c["drive"]["thickness"] < 2 * d:
-        raise CaseError("drive.thickness", f"a flyer needs at least 2 particle diameters "
-                        f"({2 * d:g} m), got {c['drive']['thickness']:g} m")
+        raise CaseError(
+            "drive.thickness",
+            f"a flyer needs at least 2 particle diameters "
+            f"({2 * d:g} m), got {c['drive']['thickness']:g} m",
+        )
     v = c["voids"]
     if v["porosity"] > 0:
         if v["diameter"] < 2 * d:
-            raise CaseError("voids.diameter", f"{v['diameter']:g} m is under 2 particle "
-                            f"diameters ({2 * d:g} m): such a void removes at most one particle")
+            raise CaseError(
+                "voids.diameter",
+                f"{v['diameter']:g} m is under 2 particle "
+                f"diameters ({2 * d:g} m): such a void removes at most one particle",
+            )
         if v["diameter"] + 2 * d > s["width"] or v["diameter"] + 4 * d > s["length"]:
-            raise CaseError("voids.diameter", f"voids of {v['diameter']:g} m do not fit in a "
-                            f"{s['length']:g} m x {s['width']:g} m sample with one particle "
-                            f"ring around each{_unit_hint(v['diameter'], s['width'])}")
+            raise CaseError(
+                "voids.diameter",
+                f"voids of {v['diameter']:g} m do not fit in a "
+                f"{s['length']:g} m x {s['width']:g} m sample with one particle "
+                f"ring around each{_unit_hint(v['diameter'], s['width'])}",
+            )
     g = c["grains"]
     if 0 < g["size"] < 2 * d:
         raise CaseError("grains.size", f"{g['size']:g} m is under 2 particle diameters")

@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 import tomllib
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -40,9 +41,9 @@ def _read_toml(path: Path) -> dict:
 
 @app.command("case")
 def case_command(
-    case_file: Path = typer.Argument(..., help="TOML file with one case's sections"),
-    output: Path = typer.Option(None, "--output", "-o", help="netCDF file to write"),
-    threads: int = typer.Option(0, help="numba threads (0: all cores)"),
+    case_file: Annotated[Path, typer.Argument(help="TOML file with one case's sections")],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="netCDF file")] = None,
+    threads: Annotated[int, typer.Option(help="numba threads (0: all cores)")] = 0,
 ) -> None:
     """Run one case (no sweep) and write its dataset."""
     from .case import CaseError
@@ -51,7 +52,7 @@ def case_command(
     case.pop("study", None)
     if "sweep" in case:
         _fail(f"{case_file}: has a [sweep]; run a study with 'lsmstudy run'")
-    from .simulate import ModelValidityError, simulate
+    from .simulation import ModelValidityError, simulate
 
     output = output or Path("results") / f"{case_file.stem}.nc"
     bar = _progress_printer()

@@ -21,9 +21,11 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "depth": (("depth",), "m", "depth of the slab centre below the impact face"),
     "free_surface_velocity": (("time",), "m s-1", "mean x-velocity of the rear row"),
     "probe_velocity": (("probe", "time"), "m s-1", "mean x-velocity in a 2d slab at the probe"),
-    "probe_stress": (("probe", "time"), "Pa",
-                     "mean virial stress sigma_xx in a 2d slab at the probe, compression "
-                     "positive"),
+    "probe_stress": (
+        ("probe", "time"),
+        "Pa",
+        "mean virial stress sigma_xx in a 2d slab at the probe, compression positive",
+    ),
     "kinetic_energy": (("time",), "J m-1", "kinetic energy, translation and rotation"),
     "strain_energy": (("time",), "J m-1", "strain energy of bonds and contacts"),
     "fracture_energy": (("time",), "J m-1", "energy released by broken bonds"),
@@ -31,9 +33,11 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "damping_energy": (("time",), "J m-1", "energy dissipated by bond dashpots"),
     "absorbed_energy": (("time",), "J m-1", "energy absorbed by the rear dashpot"),
     "drive_work": (("time",), "J m-1", "work done on the sample by the piston"),
-    "energy_error": (("time",), "1",
-                     "|kinetic + strain + dissipated - initial - drive work| / "
-                     "(initial + drive work)"),
+    "energy_error": (
+        ("time",),
+        "1",
+        "|kinetic + strain + dissipated - initial - drive work| / (initial + drive work)",
+    ),
     "damage_fraction": (("time",), "1", "broken / initial bonds in the target"),
     "wall_time": ((), "s", "wall-clock time of the whole run"),
     "loop_time": ((), "s", "wall-clock time of the time loop alone"),

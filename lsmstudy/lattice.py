@@ -74,8 +74,9 @@ def triangular_lattice(
     # along the row: (k, c) -> (k, c + 1), rest angle 90 deg
     cj = c + 1
     img = (cj == n_cols).astype(np.int8)
-    candidates.append((cj % n_cols, k - row_start, img, np.full(k.size, math.pi / 2),
-                       periodic | (cj < n_cols)))
+    candidates.append(
+        (cj % n_cols, k - row_start, img, np.full(k.size, math.pi / 2), periodic | (cj < n_cols))
+    )
     # to row k + 1: even rows reach columns c (+30 deg) and c - 1 (-30 deg); odd rows reach
     # c (-30 deg) and c + 1 (+30 deg)
     up = np.where(odd, c + 1, c)
@@ -101,16 +102,25 @@ def triangular_lattice(
     bang = np.stack(bang, 1).ravel()
     keep = np.stack(keep, 1).ravel()
     return Lattice(
-        d=d, n_cols=n_cols, row_start=row_start, n_rows=n_rows,
-        x=x.astype(np.float64), y=y.astype(np.float64),
-        row=k.astype(np.int32), col=c.astype(np.int32),
-        bond_i=bi[keep].astype(np.int32), bond_j=bj[keep].astype(np.int32),
-        bond_image=bimg[keep].astype(np.int8), bond_angle=bang[keep].astype(np.float64),
+        d=d,
+        n_cols=n_cols,
+        row_start=row_start,
+        n_rows=n_rows,
+        x=x.astype(np.float64),
+        y=y.astype(np.float64),
+        row=k.astype(np.int32),
+        col=c.astype(np.int32),
+        bond_i=bi[keep].astype(np.int32),
+        bond_j=bj[keep].astype(np.int32),
+        bond_image=bimg[keep].astype(np.int8),
+        bond_angle=bang[keep].astype(np.float64),
         width=n_cols * d if periodic else 0.0,
     )
 
 
-def bond_chunks(bond_row: np.ndarray, row_start: int, n_rows: int, n_chunks: int = 32) -> np.ndarray:
+def bond_chunks(
+    bond_row: np.ndarray, row_start: int, n_rows: int, n_chunks: int = 32
+) -> np.ndarray:
     """Bond-index bounds of chunks of whole rows, each at least two rows (see kernels.bonds).
 
     The bounds depend on the geometry alone, not on the number of threads.

@@ -120,8 +120,11 @@ def resolve_material(spec: dict) -> Material:
     else:
         base = {"name": spec.get("name", "custom"), "friction_coefficient": 0.3}
     base.update(spec)
-    missing = [k for k in ("density", "youngs_modulus", "poisson_ratio", "fracture_energy")
-               if k not in base]
+    missing = [
+        k
+        for k in ("density", "youngs_modulus", "poisson_ratio", "fracture_energy")
+        if k not in base
+    ]
     if missing:
         raise MaterialError(f"material needs a preset or explicit {', '.join(missing)}")
     return Material(**base)

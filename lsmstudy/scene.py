@@ -63,18 +63,22 @@ class Scene:
 
 
 def _is_uniform_in_y(case: dict) -> bool:
-    return (case["voids"]["porosity"] == 0 and case["grains"]["size"] == 0
-            and case["fracture"]["weibull_modulus"] == 0)
+    return (
+        case["voids"]["porosity"] == 0
+        and case["grains"]["size"] == 0
+        and case["fracture"]["weibull_modulus"] == 0
+    )
 
 
 def build_scene(case: dict) -> Scene:
     """Build the initial state of a resolved case (see ``lsmstudy.case.resolve_case``)."""
-    mat = resolve_material({k: v for k, v in case["material"].items()
-                            if v is not None and k != "plane"})
+    mat = resolve_material(
+        {k: v for k, v in case["material"].items() if v is not None and k != "plane"}
+    )
     spr = springs(mat, case["sample"]["particle_diameter"], case["material"]["plane"])
     d = spr.d
     h = ROW_SPACING * d
-    s, drv, num = case["sample"], case["drive"], case["numerics"]
+    s, drv = case["sample"], case["drive"]
     n_rows = max(4, round(s["length"] / h) + 1)
     n_cols = max(3, round(s["width"] / d))
     n_flyer = max(2, round(drv["thickness"] / h)) if drv["kind"] == "flyer" else 0
@@ -93,14 +97,36 @@ def build_scene(case: dict) -> Scene:
         v0[piston_idx, 0] = drv["velocity"]
         inv_mass[piston_idx] = 0.0
     rear_idx = np.flatnonzero(lat.row == n_rows - 1)
-    return assemble_scene(case, mat, spr, lat, v0, inv_mass, is_target, rear_idx, piston_idx,
-                          n_rows, (n_rows - 1) * h, n_flyer * h)
+    return assemble_scene(
+        case,
+        mat,
+        spr,
+        lat,
+        v0,
+        inv_mass,
+        is_target,
+        rear_idx,
+        piston_idx,
+        n_rows,
+        (n_rows - 1) * h,
+        n_flyer * h,
+    )
 
 
-def assemble_scene(case: dict, mat: Material, spr: Springs, lat: Lattice, v0: np.ndarray,
-                   inv_mass: np.ndarray, is_target: np.ndarray, rear_idx: np.ndarray,
-                   piston_idx: np.ndarray, n_rows: int, length: float,
-                   flyer_length: float) -> Scene:
+def assemble_scene(
+    case: dict,
+    mat: Material,
+    spr: Springs,
+    lat: Lattice,
+    v0: np.ndarray,
+    inv_mass: np.ndarray,
+    is_target: np.ndarray,
+    rear_idx: np.ndarray,
+    piston_idx: np.ndarray,
+    n_rows: int,
+    length: float,
+    flyer_length: float,
+) -> Scene:
     """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
 
     ``build_scene`` calls this for the plate impact; tests call it for other set-ups (two
@@ -133,14 +159,14 @@ def assemble_scene(case: dict, mat: Material, spr: Springs, lat: Lattice, v0: np
             "numerics.time_step_factor",
             f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
             f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
-            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.")
+            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
+        )
     dt = c * d / spr.c_l
     end_time = num["end_time"]
     if end_time == AUTO:
         # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
         # piston: arrival plus as long again
-        end_time = ((length + 4 * flyer_length) / spr.c_l if flyer_length
-                    else 2 * length / spr.c_l)
+        end_time = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
     out_dt = case["outputs"]["output_interval"]
     if out_dt == AUTO:
         out_dt = end_time / 400
@@ -153,13 +179,33 @@ def assemble_scene(case: dict, mat: Material, spr: Springs, lat: Lattice, v0: np
 
     nbr_start, nbr_bond, coordination = neighbour_table(n, lat.bond_i, lat.bond_j)
     return Scene(
-        case=case, material=mat, springs=spr, lattice=lat, velocity0=v0, inv_mass=inv_mass,
-        bond_state=bond_state, bond_energy_limit=bond_energy_limit,
+        case=case,
+        material=mat,
+        springs=spr,
+        lattice=lat,
+        velocity0=v0,
+        inv_mass=inv_mass,
+        bond_state=bond_state,
+        bond_energy_limit=bond_energy_limit,
         chunk_start=bond_chunks(lat.bond_row(), lat.row_start, lat.n_rows),
-        nbr_start=nbr_start, nbr_bond=nbr_bond, coordination=coordination,
-        is_target=is_target, rear_idx=rear_idx, piston_idx=piston_idx, n_target_rows=n_rows,
-        length=length, flyer_length=flyer_length, dt=dt, time_step_factor=c,
-        max_time_step_factor=c_max, end_time=float(end_time), output_interval=float(out_dt),
-        rotation=bool(rotation), contacts=bool(contacts), fracture=crit != "none", gamma=gamma,
-        friction_velocity=float(v_eps), rear_impedance=rear_impedance,
+        nbr_start=nbr_start,
+        nbr_bond=nbr_bond,
+        coordination=coordination,
+        is_target=is_target,
+        rear_idx=rear_idx,
+        piston_idx=piston_idx,
+        n_target_rows=n_rows,
+        length=length,
+        flyer_length=flyer_length,
+        dt=dt,
+        time_step_factor=c,
+        max_time_step_factor=c_max,
+        end_time=float(end_time),
+        output_interval=float(out_dt),
+        rotation=bool(rotation),
+        contacts=bool(contacts),
+        fracture=crit != "none",
+        gamma=gamma,
+        friction_velocity=float(v_eps),
+        rear_impedance=rear_impedance,
     )

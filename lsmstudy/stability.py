@@ -49,7 +49,9 @@ def lattice_frequencies(springs: Springs, rotation: bool = True, n_k: int = 48) 
     return np.sqrt(np.clip(w2, 0, None))
 
 
-def max_time_step_factor(springs: Springs, rotation: bool = True, damping_ratio: float = 0.0) -> float:
+def max_time_step_factor(
+    springs: Springs, rotation: bool = True, damping_ratio: float = 0.0
+) -> float:
     """Largest C (dt = C d / c_L) for which velocity Verlet is stable on this lattice."""
     w_max = float(lattice_frequencies(springs, rotation).max())
     zeta = damping_ratio

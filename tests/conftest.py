@@ -9,7 +9,7 @@ from lsmstudy.case import resolve_case
 from lsmstudy.lattice import neighbour_table, triangular_lattice
 from lsmstudy.materials import PRESETS, springs
 from lsmstudy.scene import assemble_scene
-from lsmstudy.simulate import Simulation
+from lsmstudy.simulation import Simulation
 
 ALUMINA = PRESETS["alumina"]
 D = 10e-6
@@ -36,16 +36,38 @@ def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
     state = np.ones(lat.n_bonds, np.uint8) if state is None else state
     b = bond_arrays(lat)
     accumulate_bond_forces(
-        chunks, b["bi"], b["bj"], b["bimg"], b["bc0"], b["bs0"], state,
-        np.full(lat.n_bonds, np.inf), x, y, th, np.zeros(n), np.zeros(n), fx, fy, tq,
-        spr.k_n, spr.k_s, spr.d, lat.width, 0.0, rotation, False,
-        np.zeros(chunks.size - 1), np.zeros(chunks.size - 1, np.int64),
+        chunks,
+        b["bi"],
+        b["bj"],
+        b["bimg"],
+        b["bc0"],
+        b["bs0"],
+        state,
+        np.full(lat.n_bonds, np.inf),
+        x,
+        y,
+        th,
+        np.zeros(n),
+        np.zeros(n),
+        fx,
+        fy,
+        tq,
+        spr.k_n,
+        spr.k_s,
+        spr.d,
+        lat.width,
+        0.0,
+        rotation,
+        False,
+        np.zeros(chunks.size - 1),
+        np.zeros(chunks.size - 1, np.int64),
     )
     return fx, fy, tq
 
 
-def custom_simulation(lat, velocity, case=None, rotation=True, contacts=False, piston_idx=None,
-                      rear_idx=None):
+def custom_simulation(
+    lat, velocity, case=None, rotation=True, contacts=False, piston_idx=None, rear_idx=None
+):
     """A Simulation of an arbitrary lattice and initial velocity [n, 2]."""
     case = dict(case or {})
     num = dict(case.get("numerics", {}))
@@ -60,15 +82,25 @@ def custom_simulation(lat, velocity, case=None, rotation=True, contacts=False, p
     rc = resolve_case(case)
     from lsmstudy.materials import resolve_material
 
-    mat = resolve_material({k: v for k, v in rc["material"].items()
-                            if v is not None and k != "plane"})
+    mat = resolve_material(
+        {k: v for k, v in rc["material"].items() if v is not None and k != "plane"}
+    )
     spr = springs(mat, lat.d)
     n = lat.n_particles
     scene = assemble_scene(
-        rc, mat, spr, lat, np.asarray(velocity, float), np.full(n, 1.0 / spr.mass),
-        np.ones(n, bool), np.zeros(0, np.int64) if rear_idx is None else rear_idx,
-        np.zeros(0, np.int64) if piston_idx is None else piston_idx, lat.n_rows,
-        float(lat.x.max() - lat.x.min()), 0.0)
+        rc,
+        mat,
+        spr,
+        lat,
+        np.asarray(velocity, float),
+        np.full(n, 1.0 / spr.mass),
+        np.ones(n, bool),
+        np.zeros(0, np.int64) if rear_idx is None else rear_idx,
+        np.zeros(0, np.int64) if piston_idx is None else piston_idx,
+        lat.n_rows,
+        float(lat.x.max() - lat.x.min()),
+        0.0,
+    )
     return Simulation(scene)
 
 
@@ -77,5 +109,12 @@ def alumina_springs():
     return springs(ALUMINA, D)
 
 
-__all__ = ["ALUMINA", "D", "bond_arrays", "kernel_forces", "custom_simulation",
-           "neighbour_table", "triangular_lattice"]
+__all__ = [
+    "ALUMINA",
+    "D",
+    "bond_arrays",
+    "kernel_forces",
+    "custom_simulation",
+    "neighbour_table",
+    "triangular_lattice",
+]

@@ -37,15 +37,40 @@ def test_kernel_matches_numpy_reference(alumina_springs):
     x, y, th = perturbed(lat, rng)
     fx, fy, tq = kernel_forces(lat, x, y, th, s)
     state = np.ones(lat.n_bonds, np.uint8)
-    rfx, rfy, rtq, ren = bond_forces_reference(lat.bond_i, lat.bond_j, lat.bond_image,
-                                               lat.bond_angle, state, x, y, th, s.k_n, s.k_s,
-                                               D, lat.width)
+    rfx, rfy, rtq, ren = bond_forces_reference(
+        lat.bond_i,
+        lat.bond_j,
+        lat.bond_image,
+        lat.bond_angle,
+        state,
+        x,
+        y,
+        th,
+        s.k_n,
+        s.k_s,
+        D,
+        lat.width,
+    )
     scale = s.k_n * D * 0.02
     np.testing.assert_allclose(fx, rfx, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(fy, rfy, rtol=0, atol=1e-12 * scale)
     np.testing.assert_allclose(tq, rtq, rtol=0, atol=1e-12 * scale * D)
-    en = bond_energy(lat.bond_i, lat.bond_j, lat.bond_image, np.cos(lat.bond_angle),
-                     np.sin(lat.bond_angle), state, x, y, th, s.k_n, s.k_s, D, lat.width, True)
+    en = bond_energy(
+        lat.bond_i,
+        lat.bond_j,
+        lat.bond_image,
+        np.cos(lat.bond_angle),
+        np.sin(lat.bond_angle),
+        state,
+        x,
+        y,
+        th,
+        s.k_n,
+        s.k_s,
+        D,
+        lat.width,
+        True,
+    )
     assert en == pytest.approx(ren, rel=1e-12)
 
 
@@ -58,8 +83,22 @@ def test_forces_are_the_gradient_of_the_energy(alumina_springs):
     c0, s0 = np.cos(lat.bond_angle), np.sin(lat.bond_angle)
 
     def energy(x, y, th):
-        return bond_energy(lat.bond_i, lat.bond_j, lat.bond_image, c0, s0, state, x, y, th,
-                           s.k_n, s.k_s, D, 0.0, True)
+        return bond_energy(
+            lat.bond_i,
+            lat.bond_j,
+            lat.bond_image,
+            c0,
+            s0,
+            state,
+            x,
+            y,
+            th,
+            s.k_n,
+            s.k_s,
+            D,
+            0.0,
+            True,
+        )
 
     fx, fy, tq = kernel_forces(lat, x, y, th, s)
     h = 1e-6 * D
@@ -121,7 +160,9 @@ def test_small_angle_series_matches_atan2():
     for _ in range(2000):
         ca = rng.uniform(0.5, 2.0)
         sa = rng.uniform(-0.12, 0.12) * ca
-        assert rel_angle(sa, ca) == pytest.approx(math.atan2(sa, ca), rel=4.5e-16, abs=1e-19)  # 2 ulp
+        assert rel_angle(sa, ca) == pytest.approx(
+            math.atan2(sa, ca), rel=4.5e-16, abs=1e-19
+        )  # 2 ulp
     assert rel_angle(1.0, -1.0) == pytest.approx(math.atan2(1.0, -1.0), rel=1e-15)
 
 
@@ -143,9 +184,22 @@ def test_static_homogeneous_strain_gives_back_effective_constants(alumina_spring
 
     def energy_density(exx, eyy):
         x, y = homogeneous(lat, exx, eyy)
-        u = bond_energy(lat.bond_i, lat.bond_j, lat.bond_image, c0, s0, state, x, y,
-                        np.zeros(lat.n_particles), s.k_n, s.k_s, D, lat.width * (1 + eyy),
-                        True)
+        u = bond_energy(
+            lat.bond_i,
+            lat.bond_j,
+            lat.bond_image,
+            c0,
+            s0,
+            state,
+            x,
+            y,
+            np.zeros(lat.n_particles),
+            s.k_n,
+            s.k_s,
+            D,
+            lat.width * (1 + eyy),
+            True,
+        )
         return u / area
 
     w1 = energy_density(eps, 0.0)  # 1/2 (lambda + 2 mu) eps^2

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from lsmstudy.materials import Material, MaterialError, PRESETS, effective_constants, springs
+from lsmstudy.materials import PRESETS, Material, MaterialError, effective_constants, springs
 
 ALUMINA = PRESETS["alumina"]
 

@@ -2,16 +2,39 @@
 
 The jit flags live here, in one place. ``fastmath`` stays off: the tests demand bit-for-bit
 determinism and round-off-level invariants, and reassociation would cost both.
-The on-disk cache is on, warmed by the parent process before any fan-out (see
-``lsmstudy.simulate.warm_up``), because compiling costs seconds per process.
+
+The on-disk cache is on (compiling costs seconds per process) and is kept in a folder named by
+a hash of these kernels' source and the numba version. Numba checks only the timestamp of the
+file that holds a cached function, not of the kernels it calls in other files, so a plain
+``__pycache__`` cache can serve stale machine code after an edit (seen here: a segfault). A
+content-named folder cannot. ``LSMSTUDY_NUMBA_CACHE=0`` turns the cache off.
 """
 
+import hashlib
 import os
+from pathlib import Path
+
+import numba
+
+
+def _cache_dir() -> str:
+    here = Path(__file__).parent
+    digest = hashlib.sha256(numba.__version__.encode())
+    for path in sorted(here.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return str(base / "lsmstudy" / "numba" / digest.hexdigest()[:16])
+
+
+CACHE = os.environ.get("LSMSTUDY_NUMBA_CACHE", "1") != "0"
+if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = _cache_dir()
 
 JIT = {
     "nogil": True,
     "fastmath": False,
     "error_model": "numpy",
     "boundscheck": False,
-    "cache": os.environ.get("LSMSTUDY_NUMBA_CACHE", "1") != "0",
+    "cache": CACHE,
 }

@@ -77,8 +77,31 @@ def bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation):
 
 @nb.njit(parallel=True, **JIT)
 def accumulate_bond_forces(
-    chunk_start, bi, bj, bimg, bc0, bs0, state, e_break, x, y, th, vx, vy,
-    fx, fy, tq, k_n, k_s, l0, width, gamma, rotation, fracture, chunk_fracture, chunk_breaks,
+    chunk_start,
+    bi,
+    bj,
+    bimg,
+    bc0,
+    bs0,
+    state,
+    e_break,
+    x,
+    y,
+    th,
+    vx,
+    vy,
+    fx,
+    fy,
+    tq,
+    k_n,
+    k_s,
+    l0,
+    width,
+    gamma,
+    rotation,
+    fracture,
+    chunk_fracture,
+    chunk_breaks,
 ):
     """Add the forces and torques of every intact bond to fx, fy, tq.
 
@@ -144,16 +167,16 @@ def bond_energy(bi, bj, bimg, bc0, bs0, state, x, y, th, k_n, k_s, l0, width, ro
 
 
 @nb.njit(**JIT)
-def bond_virial_xx(bonds, weight, bi, bj, bimg, bc0, bs0, state, x, y, th, k_n, k_s, l0,
-                   width, rotation):
+def bond_virial_xx(
+    bonds, weight, bi, bj, bimg, bc0, bs0, state, x, y, th, k_n, k_s, l0, width, rotation
+):
     """Sum over the listed bonds of weight * r_x * F_i,x (the xx virial of those bonds)."""
     s = 0.0
     for q in range(bonds.shape[0]):
         b = bonds[q]
         if state[b] != 1:
             continue
-        rx, ry, l, dn, ds = bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0,
-                                          rotation)
+        rx, ry, l, dn, ds = bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation)
         nx = rx / l
         ny = ry / l
         gx = k_n * dn * nx - k_s * ds * l0 / l * ny

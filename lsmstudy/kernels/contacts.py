@@ -37,8 +37,23 @@ def bonded(i, j, nbr_start, nbr_bond, bi, bj, state):
 
 
 @nb.njit(**JIT)
-def build_pairs(cand, n_cand, x, y, width, cutoff, nbr_start, nbr_bond, bi, bj, state,
-                pair_i, pair_j, ref_x, ref_y):
+def build_pairs(
+    cand,
+    n_cand,
+    x,
+    y,
+    width,
+    cutoff,
+    nbr_start,
+    nbr_bond,
+    bi,
+    bj,
+    state,
+    pair_i,
+    pair_j,
+    ref_x,
+    ref_y,
+):
     """Fill pair_i/pair_j with unbonded candidate pairs closer than ``cutoff``.
 
     Returns the number of pairs, or minus the number needed when the buffers are too small
@@ -145,8 +160,27 @@ def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
 
 
 @nb.njit(**JIT)
-def accumulate_contact_forces(n_pairs, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq,
-                              k_n, d, width, mu, v_eps, ft_cap, rotation):
+def accumulate_contact_forces(
+    n_pairs,
+    pair_i,
+    pair_j,
+    pair_ft,
+    x,
+    y,
+    vx,
+    vy,
+    om,
+    fx,
+    fy,
+    tq,
+    k_n,
+    d,
+    width,
+    mu,
+    v_eps,
+    ft_cap,
+    rotation,
+):
     """Add contact forces; store each pair's tangential force in pair_ft (0 when apart).
 
     ft_cap is 1/2 m_eff / dt: |F_t| <= ft_cap |v_t|. Returns the contact strain energy.

@@ -21,8 +21,16 @@ from .contacts import (
     skin_exceeded,
 )
 
-(ACC_FRACTURE, ACC_FRICTION, ACC_DAMPING, ACC_ABSORBED, ACC_PISTON, ACC_BREAKS, ACC_CONTACT,
- ACC_PISTON_FORCE) = range(8)
+(
+    ACC_FRACTURE,
+    ACC_FRICTION,
+    ACC_DAMPING,
+    ACC_ABSORBED,
+    ACC_PISTON,
+    ACC_BREAKS,
+    ACC_CONTACT,
+    ACC_PISTON_FORCE,
+) = range(8)
 N_ACC = 8
 
 
@@ -50,24 +58,43 @@ def drift_and_clear(x, y, th, vx, vy, om, fx, fy, tq, dt, rotation):
             tq[i] = 0.0
 
 
-@nb.njit(parallel=True, **JIT)
+@nb.njit(**JIT)
 def kinetic_energy(vx, vy, om, mass, inertia, rotation):
-    """Translational and rotational kinetic energy (equal masses)."""
+    """Translational and rotational kinetic energy (equal masses).
+
+    Serial on purpose: a parallel reduction's order depends on the thread count, and the
+    outputs are bit-for-bit the same for any number of threads.
+    """
     e = 0.0
-    for i in nb.prange(vx.shape[0]):
+    for i in range(vx.shape[0]):
         e += vx[i] * vx[i] + vy[i] * vy[i]
     e *= 0.5 * mass
     if rotation:
         r = 0.0
-        for i in nb.prange(om.shape[0]):
+        for i in range(om.shape[0]):
             r += om[i] * om[i]
         e += 0.5 * inertia * r
     return e
 
 
 @nb.njit(**JIT)
-def process_breaks(chunk_start, chunk_breaks, bi, bj, state, is_cand, cand, n_cand, x, y,
-                   ref_x, ref_y, pair_i, pair_j, n_pairs):
+def process_breaks(
+    chunk_start,
+    chunk_breaks,
+    bi,
+    bj,
+    state,
+    is_cand,
+    cand,
+    n_cand,
+    x,
+    y,
+    ref_x,
+    ref_y,
+    pair_i,
+    pair_j,
+    n_pairs,
+):
     """Hand bonds broken in this step (state 2) to the contact list at once.
 
     Both ends become candidates (their skin reference is their present position). The caller
@@ -104,18 +131,64 @@ def grown(a, size):
 
 
 @nb.njit(**JIT)
-def rebuild_pairs(cand, counts, x, y, width, cutoff, nbr_start, nbr_bond, bi, bj, state,
-                  pair_i, pair_j, pair_ft, ref_x, ref_y):
+def rebuild_pairs(
+    cand,
+    counts,
+    x,
+    y,
+    width,
+    cutoff,
+    nbr_start,
+    nbr_bond,
+    bi,
+    bj,
+    state,
+    pair_i,
+    pair_j,
+    pair_ft,
+    ref_x,
+    ref_y,
+):
     """Rebuild the pair list, growing its buffers as needed; returns the buffers."""
-    n = build_pairs(cand, counts[0], x, y, width, cutoff, nbr_start, nbr_bond, bi, bj, state,
-                    pair_i, pair_j, ref_x, ref_y)
+    n = build_pairs(
+        cand,
+        counts[0],
+        x,
+        y,
+        width,
+        cutoff,
+        nbr_start,
+        nbr_bond,
+        bi,
+        bj,
+        state,
+        pair_i,
+        pair_j,
+        ref_x,
+        ref_y,
+    )
     if n < 0:
         size = 2 * (-n) + 64
         pair_i = np.zeros(size, pair_i.dtype)
         pair_j = np.zeros(size, pair_j.dtype)
         pair_ft = np.zeros(size)
-        n = build_pairs(cand, counts[0], x, y, width, cutoff, nbr_start, nbr_bond, bi, bj,
-                        state, pair_i, pair_j, ref_x, ref_y)
+        n = build_pairs(
+            cand,
+            counts[0],
+            x,
+            y,
+            width,
+            cutoff,
+            nbr_start,
+            nbr_bond,
+            bi,
+            bj,
+            state,
+            pair_i,
+            pair_j,
+            ref_x,
+            ref_y,
+        )
     counts[1] = n
     counts[2] += 1
     return pair_i, pair_j, pair_ft
@@ -123,12 +196,56 @@ def rebuild_pairs(cand, counts, x, y, width, cutoff, nbr_start, nbr_bond, bi, bj
 
 @nb.njit(**JIT)
 def advance(
-    n_steps, dt, x, y, th, vx, vy, om, fx, fy, tq, inv_mass,
-    chunk_start, bi, bj, bimg, bc0, bs0, state, e_break,
-    nbr_start, nbr_bond, is_cand, cand, counts, ref_x, ref_y, pair_i, pair_j, pair_ft,
-    piston_idx, rear_idx, acc, chunk_fracture, chunk_breaks,
-    k_n, k_s, l0, mass, inertia, width, gamma, rotation, fracture, contacts,
-    mu, v_eps, skin, rear_impedance, piston_velocity,
+    n_steps,
+    dt,
+    x,
+    y,
+    th,
+    vx,
+    vy,
+    om,
+    fx,
+    fy,
+    tq,
+    inv_mass,
+    chunk_start,
+    bi,
+    bj,
+    bimg,
+    bc0,
+    bs0,
+    state,
+    e_break,
+    nbr_start,
+    nbr_bond,
+    is_cand,
+    cand,
+    counts,
+    ref_x,
+    ref_y,
+    pair_i,
+    pair_j,
+    pair_ft,
+    piston_idx,
+    rear_idx,
+    acc,
+    chunk_fracture,
+    chunk_breaks,
+    k_n,
+    k_s,
+    l0,
+    mass,
+    inertia,
+    width,
+    gamma,
+    rotation,
+    fracture,
+    contacts,
+    mu,
+    v_eps,
+    skin,
+    rear_impedance,
+    piston_velocity,
 ):
     """Run n_steps steps; returns the pair buffers (grown if they overflowed).
 
@@ -144,17 +261,57 @@ def advance(
     for _ in range(n_steps):
         kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
         drift_and_clear(x, y, th, vx, vy, om, fx, fy, tq, dt, rotation)
-        if contacts and (counts[1] < 0 or skin_exceeded(cand, counts[0], x, y, ref_x, ref_y,
-                                                         0.5 * skin)):
-            pair_i, pair_j, pair_ft = rebuild_pairs(cand, counts, x, y, width, cutoff,
-                                                    nbr_start, nbr_bond, bi, bj, state,
-                                                    pair_i, pair_j, pair_ft, ref_x, ref_y)
+        if contacts and (
+            counts[1] < 0 or skin_exceeded(cand, counts[0], x, y, ref_x, ref_y, 0.5 * skin)
+        ):
+            pair_i, pair_j, pair_ft = rebuild_pairs(
+                cand,
+                counts,
+                x,
+                y,
+                width,
+                cutoff,
+                nbr_start,
+                nbr_bond,
+                bi,
+                bj,
+                state,
+                pair_i,
+                pair_j,
+                pair_ft,
+                ref_x,
+                ref_y,
+            )
         if fracture:
             for c in range(n_chunks):
                 chunk_fracture[c] = 0.0
-        accumulate_bond_forces(chunk_start, bi, bj, bimg, bc0, bs0, state, e_break, x, y, th,
-                               vx, vy, fx, fy, tq, k_n, k_s, l0, width, gamma, rotation,
-                               fracture, chunk_fracture, chunk_breaks)
+        accumulate_bond_forces(
+            chunk_start,
+            bi,
+            bj,
+            bimg,
+            bc0,
+            bs0,
+            state,
+            e_break,
+            x,
+            y,
+            th,
+            vx,
+            vy,
+            fx,
+            fy,
+            tq,
+            k_n,
+            k_s,
+            l0,
+            width,
+            gamma,
+            rotation,
+            fracture,
+            chunk_fracture,
+            chunk_breaks,
+        )
         if fracture:
             n_new = 0
             for c in range(n_chunks):
@@ -168,15 +325,48 @@ def advance(
                     pair_j = grown(pair_j, size)
                     pair_ft = grown(pair_ft, size)
                 counts[0], counts[1] = process_breaks(
-                    chunk_start, chunk_breaks, bi, bj, state, is_cand, cand, counts[0], x, y,
-                    ref_x, ref_y, pair_i, pair_j, counts[1])
+                    chunk_start,
+                    chunk_breaks,
+                    bi,
+                    bj,
+                    state,
+                    is_cand,
+                    cand,
+                    counts[0],
+                    x,
+                    y,
+                    ref_x,
+                    ref_y,
+                    pair_i,
+                    pair_j,
+                    counts[1],
+                )
         if gamma > 0.0:
-            acc[ACC_DAMPING] += dt * bond_damping_power(bi, bj, bimg, state, x, y, vx, vy,
-                                                       width, gamma)
+            acc[ACC_DAMPING] += dt * bond_damping_power(
+                bi, bj, bimg, state, x, y, vx, vy, width, gamma
+            )
         if contacts and counts[1] > 0:
             acc[ACC_CONTACT] = accumulate_contact_forces(
-                counts[1], pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_n, l0,
-                width, mu, v_eps, ft_cap, rotation)
+                counts[1],
+                pair_i,
+                pair_j,
+                pair_ft,
+                x,
+                y,
+                vx,
+                vy,
+                om,
+                fx,
+                fy,
+                tq,
+                k_n,
+                l0,
+                width,
+                mu,
+                v_eps,
+                ft_cap,
+                rotation,
+            )
         else:
             acc[ACC_CONTACT] = 0.0
         if rear_impedance > 0.0:
@@ -198,8 +388,9 @@ def advance(
             acc[ACC_PISTON] += h * piston_velocity * (f_piston + acc[ACC_PISTON_FORCE])
             acc[ACC_PISTON_FORCE] = f_piston
         if contacts and mu > 0.0 and counts[1] > 0:
-            acc[ACC_FRICTION] += dt * friction_power(counts[1], pair_i, pair_j, pair_ft, x, y,
-                                                     vx, vy, om, l0, width, rotation)
+            acc[ACC_FRICTION] += dt * friction_power(
+                counts[1], pair_i, pair_j, pair_ft, x, y, vx, vy, om, l0, width, rotation
+            )
     return pair_i, pair_j, pair_ft
 
 
@@ -221,9 +412,41 @@ def bond_damping_power(bi, bj, bimg, state, x, y, vx, vy, width, gamma):
 
 
 @nb.njit(**JIT)
-def recompute_forces(x, y, th, vx, vy, om, fx, fy, tq, chunk_start, bi, bj, bimg, bc0, bs0,
-                     state, e_break, counts, pair_i, pair_j, pair_ft, rear_idx, k_n, k_s, l0,
-                     width, gamma, rotation, contacts, mu, v_eps, ft_cap, rear_impedance):
+def recompute_forces(
+    x,
+    y,
+    th,
+    vx,
+    vy,
+    om,
+    fx,
+    fy,
+    tq,
+    chunk_start,
+    bi,
+    bj,
+    bimg,
+    bc0,
+    bs0,
+    state,
+    e_break,
+    counts,
+    pair_i,
+    pair_j,
+    pair_ft,
+    rear_idx,
+    k_n,
+    k_s,
+    l0,
+    width,
+    gamma,
+    rotation,
+    contacts,
+    mu,
+    v_eps,
+    ft_cap,
+    rear_impedance,
+):
     """Forces of the present state, without fracture (the start of a run)."""
     fx[:] = 0.0
     fy[:] = 0.0
@@ -231,12 +454,55 @@ def recompute_forces(x, y, th, vx, vy, om, fx, fy, tq, chunk_start, bi, bj, bimg
     n_chunks = chunk_start.shape[0] - 1
     cf = np.zeros(n_chunks)
     cb = np.zeros(n_chunks, np.int64)
-    accumulate_bond_forces(chunk_start, bi, bj, bimg, bc0, bs0, state, e_break, x, y, th,
-                           vx, vy, fx, fy, tq, k_n, k_s, l0, width, gamma, rotation, False, cf,
-                           cb)
+    accumulate_bond_forces(
+        chunk_start,
+        bi,
+        bj,
+        bimg,
+        bc0,
+        bs0,
+        state,
+        e_break,
+        x,
+        y,
+        th,
+        vx,
+        vy,
+        fx,
+        fy,
+        tq,
+        k_n,
+        k_s,
+        l0,
+        width,
+        gamma,
+        rotation,
+        False,
+        cf,
+        cb,
+    )
     if contacts and counts[1] > 0:
-        accumulate_contact_forces(counts[1], pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy,
-                                  tq, k_n, l0, width, mu, v_eps, ft_cap, rotation)
+        accumulate_contact_forces(
+            counts[1],
+            pair_i,
+            pair_j,
+            pair_ft,
+            x,
+            y,
+            vx,
+            vy,
+            om,
+            fx,
+            fy,
+            tq,
+            k_n,
+            l0,
+            width,
+            mu,
+            v_eps,
+            ft_cap,
+            rotation,
+        )
     if rear_impedance > 0.0:
         for q in range(rear_idx.shape[0]):
             p = rear_idx[q]

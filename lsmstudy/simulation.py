@@ -110,16 +110,58 @@ class Simulation:
         lat = sc.lattice
         if sc.contacts and self.counts[1] < 0:
             self.pair_i, self.pair_j, self.pair_ft = integ.rebuild_pairs(
-                self.cand, self.counts, self.x, self.y, lat.width, sp.d * (1 + self.skin_frac),
-                sc.nbr_start, sc.nbr_bond, lat.bond_i, lat.bond_j, self.state, self.pair_i,
-                self.pair_j, self.pair_ft, self.ref_x, self.ref_y)
+                self.cand,
+                self.counts,
+                self.x,
+                self.y,
+                lat.width,
+                sp.d * (1 + self.skin_frac),
+                sc.nbr_start,
+                sc.nbr_bond,
+                lat.bond_i,
+                lat.bond_j,
+                self.state,
+                self.pair_i,
+                self.pair_j,
+                self.pair_ft,
+                self.ref_x,
+                self.ref_y,
+            )
         integ.recompute_forces(
-            self.x, self.y, self.th, self.vx, self.vy, self.om, self.fx, self.fy, self.tq,
-            sc.chunk_start, lat.bond_i, lat.bond_j, lat.bond_image, self.bc0, self.bs0,
-            self.state, sc.bond_energy_limit, self.counts, self.pair_i, self.pair_j,
-            self.pair_ft, sc.rear_idx, sp.k_n, sp.k_s, sp.d, lat.width, sc.gamma, sc.rotation,
-            sc.contacts, sc.material.friction_coefficient, sc.friction_velocity,
-            0.5 * (sp.mass / 6.0) / sc.dt, sc.rear_impedance)
+            self.x,
+            self.y,
+            self.th,
+            self.vx,
+            self.vy,
+            self.om,
+            self.fx,
+            self.fy,
+            self.tq,
+            sc.chunk_start,
+            lat.bond_i,
+            lat.bond_j,
+            lat.bond_image,
+            self.bc0,
+            self.bs0,
+            self.state,
+            sc.bond_energy_limit,
+            self.counts,
+            self.pair_i,
+            self.pair_j,
+            self.pair_ft,
+            sc.rear_idx,
+            sp.k_n,
+            sp.k_s,
+            sp.d,
+            lat.width,
+            sc.gamma,
+            sc.rotation,
+            sc.contacts,
+            sc.material.friction_coefficient,
+            sc.friction_velocity,
+            0.5 * (sp.mass / 6.0) / sc.dt,
+            sc.rear_impedance,
+        )
         if sc.piston_idx.size:
             self.acc[7] = -float(self.fx[sc.piston_idx].sum())
 
@@ -132,15 +174,57 @@ class Simulation:
         sc, sp = self._common()
         lat = sc.lattice
         self.pair_i, self.pair_j, self.pair_ft = integ.advance(
-            n_steps, sc.dt, self.x, self.y, self.th, self.vx, self.vy, self.om, self.fx,
-            self.fy, self.tq, sc.inv_mass, sc.chunk_start, lat.bond_i, lat.bond_j,
-            lat.bond_image, self.bc0, self.bs0, self.state, sc.bond_energy_limit,
-            sc.nbr_start, sc.nbr_bond, self.is_cand, self.cand, self.counts, self.ref_x,
-            self.ref_y, self.pair_i, self.pair_j, self.pair_ft, sc.piston_idx, sc.rear_idx,
-            self.acc, self.chunk_fracture, self.chunk_breaks, sp.k_n, sp.k_s, sp.d, sp.mass,
-            sp.inertia, lat.width, sc.gamma, sc.rotation, sc.fracture, sc.contacts,
-            sc.material.friction_coefficient, sc.friction_velocity, self.skin_frac * sp.d,
-            sc.rear_impedance, sc.case["drive"]["velocity"])
+            n_steps,
+            sc.dt,
+            self.x,
+            self.y,
+            self.th,
+            self.vx,
+            self.vy,
+            self.om,
+            self.fx,
+            self.fy,
+            self.tq,
+            sc.inv_mass,
+            sc.chunk_start,
+            lat.bond_i,
+            lat.bond_j,
+            lat.bond_image,
+            self.bc0,
+            self.bs0,
+            self.state,
+            sc.bond_energy_limit,
+            sc.nbr_start,
+            sc.nbr_bond,
+            self.is_cand,
+            self.cand,
+            self.counts,
+            self.ref_x,
+            self.ref_y,
+            self.pair_i,
+            self.pair_j,
+            self.pair_ft,
+            sc.piston_idx,
+            sc.rear_idx,
+            self.acc,
+            self.chunk_fracture,
+            self.chunk_breaks,
+            sp.k_n,
+            sp.k_s,
+            sp.d,
+            sp.mass,
+            sp.inertia,
+            lat.width,
+            sc.gamma,
+            sc.rotation,
+            sc.fracture,
+            sc.contacts,
+            sc.material.friction_coefficient,
+            sc.friction_velocity,
+            self.skin_frac * sp.d,
+            sc.rear_impedance,
+            sc.case["drive"]["velocity"],
+        )
         self.step += n_steps
         self.time = self.step * sc.dt
 
@@ -148,16 +232,32 @@ class Simulation:
     def kinetic_energy(self) -> float:
         _, _, integ = _kernels()
         sp = self.scene.springs
-        return float(integ.kinetic_energy(self.vx, self.vy, self.om, sp.mass, sp.inertia,
-                                          self.scene.rotation))
+        return float(
+            integ.kinetic_energy(
+                self.vx, self.vy, self.om, sp.mass, sp.inertia, self.scene.rotation
+            )
+        )
 
     def strain_energy(self) -> float:
         bonds, _, _ = _kernels()
         sc, sp = self._common()
         lat = sc.lattice
-        u = bonds.bond_energy(lat.bond_i, lat.bond_j, lat.bond_image, self.bc0, self.bs0,
-                              self.state, self.x, self.y, self.th, sp.k_n, sp.k_s, sp.d,
-                              lat.width, sc.rotation)
+        u = bonds.bond_energy(
+            lat.bond_i,
+            lat.bond_j,
+            lat.bond_image,
+            self.bc0,
+            self.bs0,
+            self.state,
+            self.x,
+            self.y,
+            self.th,
+            sp.k_n,
+            sp.k_s,
+            sp.d,
+            lat.width,
+            sc.rotation,
+        )
         return float(u + self.acc[6])
 
     def probe_stress(self, probes) -> np.ndarray:
@@ -167,13 +267,37 @@ class Simulation:
         out = np.zeros(probes.depth.size)
         for q in range(probes.depth.size):
             out[q] = bonds.bond_virial_xx(
-                probes.bonds[q], probes.weights[q], lat.bond_i, lat.bond_j, lat.bond_image,
-                self.bc0, self.bs0, self.state, self.x, self.y, self.th, sp.k_n, sp.k_s, sp.d,
-                lat.width, sc.rotation)
+                probes.bonds[q],
+                probes.weights[q],
+                lat.bond_i,
+                lat.bond_j,
+                lat.bond_image,
+                self.bc0,
+                self.bs0,
+                self.state,
+                self.x,
+                self.y,
+                self.th,
+                sp.k_n,
+                sp.k_s,
+                sp.d,
+                lat.width,
+                sc.rotation,
+            )
         if sc.contacts and self.counts[1] > 0:
             out += contacts.contact_virial_xx(
-                self.counts[1], self.pair_i, self.pair_j, self.pair_ft, probes.slab,
-                probes.depth.size, self.x, self.y, sp.k_n, sp.d, lat.width)
+                self.counts[1],
+                self.pair_i,
+                self.pair_j,
+                self.pair_ft,
+                probes.slab,
+                probes.depth.size,
+                self.x,
+                self.y,
+                sp.k_n,
+                sp.d,
+                lat.width,
+            )
         n_members = np.array([m.size for m in probes.members])
         return -out / (probes.area * n_members)
 
@@ -196,8 +320,9 @@ class Simulation:
         }
 
     # -- the run --------------------------------------------------------------------------
-    def run(self, progress: Callable[[float], None] | None = None,
-            energy_tolerance: float | None = None) -> dict[str, Any]:
+    def run(
+        self, progress: Callable[[float], None] | None = None, energy_tolerance: float | None = None
+    ) -> dict[str, Any]:
         """Run to the scene's end time; returns the arrays for the dataset."""
         import numba
 
@@ -212,10 +337,22 @@ class Simulation:
         steps_per_out = max(1, round(sc.output_interval / sc.dt))
         n_steps = math.ceil(sc.end_time / sc.dt - 1e-9)
         n_out = n_steps // steps_per_out + 1
-        rec: dict[str, list] = {k: [] for k in (
-            "time", "free_surface_velocity", "kinetic_energy", "strain_energy",
-            "fracture_energy", "friction_energy", "damping_energy", "absorbed_energy",
-            "drive_work", "energy_error", "damage_fraction")}
+        rec: dict[str, list] = {
+            k: []
+            for k in (
+                "time",
+                "free_surface_velocity",
+                "kinetic_energy",
+                "strain_energy",
+                "fracture_energy",
+                "friction_energy",
+                "damping_energy",
+                "absorbed_energy",
+                "drive_work",
+                "energy_error",
+                "damage_fraction",
+            )
+        }
         pv, ps = [], []
         self.recompute_forces()
         e0 = None
@@ -227,8 +364,14 @@ class Simulation:
                 self.advance(steps_per_out)
                 loop_time += _time.perf_counter() - t0
             en = self.energies()
-            total = (en["kinetic_energy"] + en["strain_energy"] + en["fracture_energy"]
-                     + en["friction_energy"] + en["damping_energy"] + en["absorbed_energy"])
+            total = (
+                en["kinetic_energy"]
+                + en["strain_energy"]
+                + en["fracture_energy"]
+                + en["friction_energy"]
+                + en["damping_energy"]
+                + en["absorbed_energy"]
+            )
             if e0 is None:
                 e0 = total
             e_scale = max(e_scale, e0 + en["drive_work"], 1e-300)
@@ -251,52 +394,68 @@ class Simulation:
             data["probe_velocity"] = np.array(pv).T
             data["probe_stress"] = np.array(ps).T
             coords["probe"] = probes.depth
-        du, sigma = pullback(coords["time"], data["free_surface_velocity"],
-                             sc.material.density * sc.springs.c_l)
+        du, sigma = pullback(
+            coords["time"], data["free_surface_velocity"], sc.material.density * sc.springs.c_l
+        )
         wall = _time.perf_counter() - t_start
         steps_done = self.step
-        data.update({
-            "wall_time": wall,
-            "loop_time": loop_time,
-            "compile_time": _COMPILE_TIME[0] if _COMPILE_TIME else float("nan"),
-            "n_particles": sc.n_particles,
-            "n_bonds": self.n_bonds0,
-            "n_steps": steps_done,
-            "particle_steps_per_second": sc.n_particles * steps_done / max(loop_time, 1e-12),
-            "time_step": sc.dt,
-            "max_time_step_factor": sc.max_time_step_factor,
-            "sample_length": sc.length,
-            "flyer_thickness": sc.flyer_length,
-            "longitudinal_wave_speed": sc.springs.c_l,
-            "shear_wave_speed": sc.springs.c_s,
-            "n_contact_rebuilds": int(self.counts[2]),
-            "pullback_velocity": du,
-            "spall_strength": sigma,
-            "max_energy_error": float(np.max(data["energy_error"])),
-        })
+        data.update(
+            {
+                "wall_time": wall,
+                "loop_time": loop_time,
+                "compile_time": _COMPILE_TIME[0] if _COMPILE_TIME else float("nan"),
+                "n_particles": sc.n_particles,
+                "n_bonds": self.n_bonds0,
+                "n_steps": steps_done,
+                "particle_steps_per_second": sc.n_particles * steps_done / max(loop_time, 1e-12),
+                "time_step": sc.dt,
+                "max_time_step_factor": sc.max_time_step_factor,
+                "sample_length": sc.length,
+                "flyer_thickness": sc.flyer_length,
+                "longitudinal_wave_speed": sc.springs.c_l,
+                "shear_wave_speed": sc.springs.c_s,
+                "n_contact_rebuilds": int(self.counts[2]),
+                "pullback_velocity": du,
+                "spall_strength": sigma,
+                "max_energy_error": float(np.max(data["energy_error"])),
+            }
+        )
         return {"data": data, "coords": coords}
 
     def check_validity(self, energy_error: float, tolerance: float) -> None:
         """Stop with a ModelValidityError where the numbers no longer mean anything."""
         sc = self.scene
         d = sc.springs.d
-        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.vx))
-                and np.all(np.isfinite(self.y)) and np.all(np.isfinite(self.vy))):
+        if not (
+            np.all(np.isfinite(self.x))
+            and np.all(np.isfinite(self.vx))
+            and np.all(np.isfinite(self.y))
+            and np.all(np.isfinite(self.vy))
+        ):
             raise ModelValidityError(
-                "non_finite", "positions or velocities became NaN or infinite; the time step "
+                "non_finite",
+                "positions or velocities became NaN or infinite; the time step "
                 "is too large for the forces reached (lower numerics.time_step_factor) or the "
-                "drive is far beyond what the lattice can carry", self.time)
+                "drive is far beyond what the lattice can carry",
+                self.time,
+            )
         if energy_error > tolerance:
             raise ModelValidityError(
-                "energy_error", f"the energy error reached {energy_error:.3g}, above "
+                "energy_error",
+                f"the energy error reached {energy_error:.3g}, above "
                 f"numerics.energy_tolerance = {tolerance:g}; lower numerics.time_step_factor, "
-                "or lower the impact velocity", self.time)
+                "or lower the impact velocity",
+                self.time,
+            )
         overlap = self.min_separation()
         if overlap < 0.5 * d:
             raise ModelValidityError(
-                "interpenetration", f"two particles came within {overlap / d:.2f} d of each "
+                "interpenetration",
+                f"two particles came within {overlap / d:.2f} d of each "
                 "other (more than half a diameter of overlap): the impact velocity is beyond "
-                "the lattice's compressibility. Lower drive.velocity.", self.time)
+                "the lattice's compressibility. Lower drive.velocity.",
+                self.time,
+            )
 
     def min_separation(self) -> float:
         sc = self.scene
@@ -317,8 +476,11 @@ class Simulation:
         return m
 
 
-def simulate(case: Mapping[str, Any], threads: int | None = None,
-             progress: Callable[[float], None] | None = None):
+def simulate(
+    case: Mapping[str, Any],
+    threads: int | None = None,
+    progress: Callable[[float], None] | None = None,
+):
     """Run one case and return its xarray Dataset (see README for the case's keys)."""
     from .dataset import make_dataset
 
