@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .case import AUTO, CaseError
-from .lattice import ROW_SPACING, Lattice, bond_chunks, neighbour_table, triangular_lattice
+from .lattice import ROW_SPACING, Lattice, coordination, row_chunks, triangular_lattice
 from .materials import Material, Springs, resolve_material, springs
 from .stability import max_time_step_factor
 
@@ -24,7 +24,7 @@ class TimeStepError(CaseError):
 
 @dataclass
 class Scene:
-    """Everything one case needs to run. Per-particle arrays are [n], per-bond [n_bonds]."""
+    """Everything one case needs to run. Per-particle arrays are [n], per-slot [3n]."""
 
     case: dict
     material: Material
@@ -32,13 +32,12 @@ class Scene:
     lattice: Lattice
     velocity0: np.ndarray  # [n, 2] initial velocity, m/s
     inv_mass: np.ndarray  # [n] 1/kg; 0 for a piston row
-    bond_state: np.ndarray  # [n_bonds] uint8, 1 intact
-    bond_energy_limit: np.ndarray  # [n_bonds] E_b, J (per m thickness)
-    chunk_start: np.ndarray
-    nbr_start: np.ndarray
-    nbr_bond: np.ndarray
+    bond_state: np.ndarray  # [3n] uint8, 1 intact
+    bond_energy_limit: np.ndarray  # [3n] E_b, J (per m thickness)
+    chunk_rows: np.ndarray  # row bounds of the bond kernel's chunks
     coordination: np.ndarray  # [n] intact bonds at t = 0
-    is_target: np.ndarray  # [n] bool
+    present: np.ndarray  # [n] bool: the site holds a particle (not inside a void)
+    is_target: np.ndarray  # [n] bool: a present particle of the target
     rear_idx: np.ndarray  # particles of the rear row
     piston_idx: np.ndarray  # particles driven by the piston
     n_target_rows: int
@@ -83,9 +82,10 @@ def build_scene(case: dict) -> Scene:
     n_cols = max(3, round(s["width"] / d))
     n_flyer = max(2, round(drv["thickness"] / h)) if drv["kind"] == "flyer" else 0
     lat = triangular_lattice(-n_flyer, n_flyer + n_rows, n_cols, d, periodic=True)
-    # no bond crosses the impact face: flyer and target meet by contact only
-    lat.keep_bonds(~((lat.row[lat.bond_i] < 0) ^ (lat.row[lat.bond_j] < 0)))
     n = lat.n_particles
+    bond_state = lat.bond_exists.astype(np.uint8)
+    # no bond crosses the impact face: flyer and target meet by contact only
+    bond_state[n:][np.tile(lat.row == -1, 2)] = 0
     is_target = lat.row >= 0
     v0 = np.zeros((n, 2))
     inv_mass = np.full(n, 1.0 / spr.mass)
@@ -99,6 +99,7 @@ def build_scene(case: dict) -> Scene:
     rear_idx = np.flatnonzero(lat.row == n_rows - 1)
     return assemble_scene(
         case,
+        bond_state,
         mat,
         spr,
         lat,
@@ -115,6 +116,7 @@ def build_scene(case: dict) -> Scene:
 
 def assemble_scene(
     case: dict,
+    bond_state: np.ndarray,
     mat: Material,
     spr: Springs,
     lat: Lattice,
@@ -126,6 +128,7 @@ def assemble_scene(
     n_rows: int,
     length: float,
     flyer_length: float,
+    present: np.ndarray | None = None,
 ) -> Scene:
     """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
 
@@ -142,8 +145,11 @@ def assemble_scene(
         e_b = 0.5 * spr.k_n * (case["fracture"]["critical_strain"] * d) ** 2
     else:
         e_b = math.inf
-    bond_energy_limit = np.full(lat.n_bonds, e_b)
-    bond_state = np.ones(lat.n_bonds, np.uint8)
+    bond_energy_limit = np.full(lat.n_slots, e_b)
+    bond_state = np.asarray(bond_state, np.uint8).copy()
+    present = np.ones(n, bool) if present is None else present
+    inv_mass = np.where(present, inv_mass, 0.0)
+    is_target = is_target & present
 
     rotation = num["rotation"]
     if rotation == AUTO:
@@ -177,7 +183,6 @@ def assemble_scene(
     gamma = 2.0 * num["damping_ratio"] * math.sqrt(spr.k_n * spr.mass / 2.0)
     rear_impedance = mat.density * spr.c_l * d if s["rear"] == "absorbing" else 0.0
 
-    nbr_start, nbr_bond, coordination = neighbour_table(n, lat.bond_i, lat.bond_j)
     return Scene(
         case=case,
         material=mat,
@@ -187,10 +192,9 @@ def assemble_scene(
         inv_mass=inv_mass,
         bond_state=bond_state,
         bond_energy_limit=bond_energy_limit,
-        chunk_start=bond_chunks(lat.bond_row(), lat.row_start, lat.n_rows),
-        nbr_start=nbr_start,
-        nbr_bond=nbr_bond,
-        coordination=coordination,
+        chunk_rows=row_chunks(lat.n_rows),
+        coordination=coordination(n, lat.bond_j, bond_state == 1),
+        present=present,
         is_target=is_target,
         rear_idx=rear_idx,
         piston_idx=piston_idx,

@@ -74,10 +74,8 @@ class Simulation:
         self.fy = np.zeros(n)
         self.tq = np.zeros(n)
         self.state = scene.bond_state.copy()
-        self.bc0 = np.cos(lat.bond_angle)
-        self.bs0 = np.sin(lat.bond_angle)
-        full = 6
-        self.is_cand = scene.coordination < full
+        # candidates for contact: present particles short of a full set of six bonds
+        self.is_cand = scene.present & (scene.coordination < 6)
         self.cand = np.zeros(n, np.int64)
         first = np.flatnonzero(self.is_cand)
         self.cand[: first.size] = first
@@ -89,36 +87,46 @@ class Simulation:
         self.pair_j = np.zeros(cap, np.int64)
         self.pair_ft = np.zeros(cap)
         self.acc = np.zeros(N_ACC)
-        n_chunks = scene.chunk_start.size - 1
+        n_chunks = scene.chunk_rows.size - 1
         self.chunk_fracture = np.zeros(n_chunks)
         self.chunk_breaks = np.zeros(n_chunks, np.int64)
         self.time = 0.0
         self.step = 0
-        self.n_bonds0 = int(np.count_nonzero(self.state == 1))
-        self.target_bond = scene.is_target[lat.bond_i] & scene.is_target[lat.bond_j]
+        i = np.tile(np.arange(n), 3)
+        self.target_bond = (self.state == 1) & scene.is_target[i] & scene.is_target[lat.bond_j]
         self.n_target_bonds0 = int(np.count_nonzero(self.target_bond))
-        self.piston_energy = 0.0
+        self.n_bonds0 = int(np.count_nonzero(self.state == 1))
 
-    # -- the kernels, with the scene's constants -------------------------------------------
-    def _common(self):
-        sc, sp = self.scene, self.scene.springs
-        return sc, sp
+    @property
+    def skin(self) -> float:
+        return float(self.scene.case["numerics"]["contact_skin"]) * self.scene.springs.d
+
+    def _lattice_args(self):
+        lat = self.scene.lattice
+        return (
+            lat.row_start,
+            lat.n_rows,
+            lat.n_cols,
+            self.scene.chunk_rows,
+            lat.bond_j,
+            lat.bond_image,
+            self.state,
+            self.scene.bond_energy_limit,
+        )
 
     def recompute_forces(self) -> None:
+        """Forces of the present state (the start of a run, or after editing the state)."""
         _, _, integ = _kernels()
-        sc, sp = self._common()
+        sc, sp = self.scene, self.scene.springs
         lat = sc.lattice
-        if sc.contacts and self.counts[1] < 0:
+        if sc.contacts:
             self.pair_i, self.pair_j, self.pair_ft = integ.rebuild_pairs(
                 self.cand,
                 self.counts,
                 self.x,
                 self.y,
                 lat.width,
-                sp.d * (1 + self.skin_frac),
-                sc.nbr_start,
-                sc.nbr_bond,
-                lat.bond_i,
+                sp.d + self.skin,
                 lat.bond_j,
                 self.state,
                 self.pair_i,
@@ -137,14 +145,7 @@ class Simulation:
             self.fx,
             self.fy,
             self.tq,
-            sc.chunk_start,
-            lat.bond_i,
-            lat.bond_j,
-            lat.bond_image,
-            self.bc0,
-            self.bs0,
-            self.state,
-            sc.bond_energy_limit,
+            *self._lattice_args(),
             self.counts,
             self.pair_i,
             self.pair_j,
@@ -165,13 +166,9 @@ class Simulation:
         if sc.piston_idx.size:
             self.acc[7] = -float(self.fx[sc.piston_idx].sum())
 
-    @property
-    def skin_frac(self) -> float:
-        return float(self.scene.case["numerics"]["contact_skin"])
-
     def advance(self, n_steps: int) -> None:
         _, _, integ = _kernels()
-        sc, sp = self._common()
+        sc, sp = self.scene, self.scene.springs
         lat = sc.lattice
         self.pair_i, self.pair_j, self.pair_ft = integ.advance(
             n_steps,
@@ -186,16 +183,7 @@ class Simulation:
             self.fy,
             self.tq,
             sc.inv_mass,
-            sc.chunk_start,
-            lat.bond_i,
-            lat.bond_j,
-            lat.bond_image,
-            self.bc0,
-            self.bs0,
-            self.state,
-            sc.bond_energy_limit,
-            sc.nbr_start,
-            sc.nbr_bond,
+            *self._lattice_args(),
             self.is_cand,
             self.cand,
             self.counts,
@@ -221,7 +209,7 @@ class Simulation:
             sc.contacts,
             sc.material.friction_coefficient,
             sc.friction_velocity,
-            self.skin_frac * sp.d,
+            self.skin,
             sc.rear_impedance,
             sc.case["drive"]["velocity"],
         )
@@ -239,15 +227,13 @@ class Simulation:
         )
 
     def strain_energy(self) -> float:
+        """Bonds and contacts (the contact part as of the last force evaluation)."""
         bonds, _, _ = _kernels()
-        sc, sp = self._common()
+        sc, sp = self.scene, self.scene.springs
         lat = sc.lattice
         u = bonds.bond_energy(
-            lat.bond_i,
             lat.bond_j,
             lat.bond_image,
-            self.bc0,
-            self.bs0,
             self.state,
             self.x,
             self.y,
@@ -262,18 +248,15 @@ class Simulation:
 
     def probe_stress(self, probes) -> np.ndarray:
         bonds, contacts, _ = _kernels()
-        sc, sp = self._common()
+        sc, sp = self.scene, self.scene.springs
         lat = sc.lattice
         out = np.zeros(probes.depth.size)
         for q in range(probes.depth.size):
             out[q] = bonds.bond_virial_xx(
                 probes.bonds[q],
                 probes.weights[q],
-                lat.bond_i,
                 lat.bond_j,
                 lat.bond_image,
-                self.bc0,
-                self.bs0,
                 self.state,
                 self.x,
                 self.y,
@@ -458,22 +441,23 @@ class Simulation:
             )
 
     def min_separation(self) -> float:
+        """Smallest centre distance over intact bonds and contact pairs (m)."""
+        _, contacts, _ = _kernels()
         sc = self.scene
         lat = sc.lattice
-        ok = self.state == 1
-        i, j = lat.bond_i[ok], lat.bond_j[ok]
-        rx = self.x[j] - self.x[i]
-        ry = self.y[j] + lat.bond_image[ok] * lat.width - self.y[i]
-        m = float(np.sqrt(np.min(rx * rx + ry * ry))) if i.size else math.inf
-        n_pairs = int(self.counts[1])
-        if sc.contacts and n_pairs > 0:
-            pi, pj = self.pair_i[:n_pairs], self.pair_j[:n_pairs]
-            dx = self.x[pj] - self.x[pi]
-            dy = self.y[pj] - self.y[pi]
-            if lat.width > 0:
-                dy -= lat.width * np.rint(dy / lat.width)
-            m = min(m, float(np.sqrt(np.min(dx * dx + dy * dy))))
-        return m
+        return float(
+            contacts.min_separation(
+                lat.bond_j,
+                lat.bond_image,
+                self.state,
+                self.x,
+                self.y,
+                lat.width,
+                int(self.counts[1]),
+                self.pair_i,
+                self.pair_j,
+            )
+        )
 
 
 def simulate(

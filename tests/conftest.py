@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lsmstudy.case import resolve_case
-from lsmstudy.lattice import neighbour_table, triangular_lattice
+from lsmstudy.lattice import triangular_lattice
 from lsmstudy.materials import PRESETS, springs
 from lsmstudy.scene import assemble_scene
 from lsmstudy.simulation import Simulation
@@ -15,35 +15,24 @@ ALUMINA = PRESETS["alumina"]
 D = 10e-6
 
 
-def bond_arrays(lat):
-    return {
-        "bi": lat.bond_i,
-        "bj": lat.bond_j,
-        "bimg": lat.bond_image,
-        "bc0": np.cos(lat.bond_angle),
-        "bs0": np.sin(lat.bond_angle),
-    }
-
-
 def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
     """Bond forces and torques from the numba kernel (fracture off)."""
     from lsmstudy.kernels.bonds import accumulate_bond_forces
-    from lsmstudy.lattice import bond_chunks
+    from lsmstudy.lattice import row_chunks
 
     n = x.size
     fx, fy, tq = np.zeros(n), np.zeros(n), np.zeros(n)
-    chunks = bond_chunks(lat.bond_row(), lat.row_start, lat.n_rows)
-    state = np.ones(lat.n_bonds, np.uint8) if state is None else state
-    b = bond_arrays(lat)
+    chunks = row_chunks(lat.n_rows)
+    state = lat.bond_exists.astype(np.uint8) if state is None else state
     accumulate_bond_forces(
+        lat.row_start,
+        lat.n_rows,
+        lat.n_cols,
         chunks,
-        b["bi"],
-        b["bj"],
-        b["bimg"],
-        b["bc0"],
-        b["bs0"],
+        lat.bond_j,
+        lat.bond_image,
         state,
-        np.full(lat.n_bonds, np.inf),
+        np.full(lat.n_slots, np.inf),
         x,
         y,
         th,
@@ -66,7 +55,14 @@ def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
 
 
 def custom_simulation(
-    lat, velocity, case=None, rotation=True, contacts=False, piston_idx=None, rear_idx=None
+    lat,
+    velocity,
+    case=None,
+    rotation=True,
+    contacts=False,
+    piston_idx=None,
+    rear_idx=None,
+    bond_state=None,
 ):
     """A Simulation of an arbitrary lattice and initial velocity [n, 2]."""
     case = dict(case or {})
@@ -87,8 +83,10 @@ def custom_simulation(
     )
     spr = springs(mat, lat.d)
     n = lat.n_particles
+    state = lat.bond_exists.astype(np.uint8) if bond_state is None else bond_state
     scene = assemble_scene(
         rc,
+        state,
         mat,
         spr,
         lat,
@@ -109,12 +107,4 @@ def alumina_springs():
     return springs(ALUMINA, D)
 
 
-__all__ = [
-    "ALUMINA",
-    "D",
-    "bond_arrays",
-    "kernel_forces",
-    "custom_simulation",
-    "neighbour_table",
-    "triangular_lattice",
-]
+__all__ = ["ALUMINA", "D", "kernel_forces", "custom_simulation", "triangular_lattice"]

@@ -137,11 +137,11 @@ def test_momentum_is_conserved_in_a_run_with_contacts_friction_and_rotation():
 
 def two_free_particles(v=5.0, offset=0.0):
     lat = triangular_lattice(0, 2, 1, D, periodic=False)
-    lat.keep_bonds(np.zeros(lat.n_bonds, bool))
     lat.x[:] = [0.0, 1.5 * D]
     lat.y[:] = [0.0, offset]
     vel = np.array([[v, 0.0], [-v, 0.0]])
-    return custom_simulation(lat, vel, contacts=True, rotation=True)
+    no_bonds = np.zeros(lat.n_slots, np.uint8)
+    return custom_simulation(lat, vel, contacts=True, rotation=True, bond_state=no_bonds)
 
 
 def head_on(factor, phase, v=500.0):

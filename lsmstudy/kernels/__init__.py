@@ -1,7 +1,9 @@
 """Numba kernels. This package imports nothing from the rest of lsmstudy.
 
-The jit flags live here, in one place. ``fastmath`` stays off: the tests demand bit-for-bit
-determinism and round-off-level invariants, and reassociation would cost both.
+The jit flags live here, in one place. Of ``fastmath`` only ``contract`` is on (fused
+multiply-add): it is deterministic for a given machine and keeps round-off invariants; the
+reassociating flags stay off, since the tests demand bit-for-bit determinism across thread
+counts and reassociation would cost it.
 
 The on-disk cache is on (compiling costs seconds per process) and is kept in a folder named by
 a hash of these kernels' source and the numba version. Numba checks only the timestamp of the
@@ -33,7 +35,7 @@ if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
 
 JIT = {
     "nogil": True,
-    "fastmath": False,
+    "fastmath": {"contract"},
     "error_model": "numpy",
     "boundscheck": False,
     "cache": CACHE,

@@ -1,17 +1,22 @@
 """Intact bonds: normal and shear springs with rotation (MODEL.md sections 3 and 4).
 
-Symbols (per bond b between particles i and j; SI):
+Symbols (per bond slot b from particle i to j; SI):
     r = x_j - x_i (with the periodic image of j), l = |r|, n = r/l, t = (-n_y, n_x)
-    alpha = phi - phi0 (angle of r relative to its rest direction (c0, s0))
+    alpha = phi - phi0, the turn of r from its rest direction (c0, s0)
     delta_n = l - l0, delta_s = (l0/2) wrap(2 alpha - theta_i - theta_j)
     U = 1/2 k_n delta_n^2 + 1/2 k_s delta_s^2
     F_i = k_n delta_n n + k_s delta_s (l0/l) t,  F_j = -F_i,  tau_i = tau_j = (l0/2) k_s delta_s
-Bond state: 1 intact, 0 broken, 2 broken in this step (not yet handed to the contact list).
+    optional dashpot: F_i += gamma ((v_j - v_i) . n) n
+Slot b = k n + i points in direction k (0: +y, 1: +30 deg, 2: -30 deg; see ``lattice``).
+Bond state: 1 intact, 0 broken or absent, 2 broken in this step (not yet handed to contacts).
 
-Bonds are sorted by the lattice row of their first particle and grouped into chunks of whole
-rows; a bond of row k touches rows k and k+1 only, so chunks of one parity (each at least two
-rows) never write the same particle and run in parallel without atomics. Chunk bounds depend on
-the geometry alone, so results are bit-for-bit the same for any number of threads.
+The force kernel runs along lattice rows: for each row it computes all slots of one direction
+in a loop with contiguous loads (the far ends of a row's slots are a contiguous run of the next
+row), which the compiler turns into SIMD code, then a scalar pass fixes the few slots that need
+it (a turn too large for the series below, a breaking bond) and the forces are scattered with
+contiguous stores. A row's slots touch that row and the next one only, so chunks of whole rows
+of one parity never write the same particle and run in parallel without atomics; the chunk
+bounds depend on the geometry alone, so results are the same to the bit on any thread count.
 """
 
 import math
@@ -23,173 +28,564 @@ from . import JIT
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
+SERIES_LIMIT = 0.05  # |sin(alpha)| up to which the asin series below is exact to round-off
+SLOT_COS = np.array([0.0, math.cos(math.pi / 6), math.cos(math.pi / 6)])
+SLOT_SIN = np.array([1.0, 0.5, -0.5])
 
 
 @nb.njit(inline="always", **JIT)
-def rel_angle(sa, ca):
-    """atan2(sa, ca) for the small deviations of a loaded bond, exact to round-off.
-
-    A shocked bond turns by a few degrees at most; there the odd series of atan on
-    z = sa/ca (|z| <= 0.1, 8 terms, truncation below 1e-17) is several times cheaper than
-    libm's atan2. Larger angles take atan2.
-    """
-    if ca > 0.0 and abs(sa) <= 0.1 * ca:
-        z = sa / ca
-        z2 = z * z
-        p = 1.0 / 17.0
-        p = 1.0 / 15.0 - z2 * p
-        p = 1.0 / 13.0 - z2 * p
-        p = 1.0 / 11.0 - z2 * p
-        p = 1.0 / 9.0 - z2 * p
-        p = 1.0 / 7.0 - z2 * p
-        p = 1.0 / 5.0 - z2 * p
-        p = 1.0 / 3.0 - z2 * p
-        return z * (1.0 - z2 * p)
-    return math.atan2(sa, ca)
+def asin_series(s):
+    """asin(s) for |s| <= 0.05: odd series through s^13 (truncation below 1e-20 relative)."""
+    s2 = s * s
+    p = 231.0 / 13312.0
+    p = 63.0 / 2816.0 + s2 * p
+    p = 35.0 / 1152.0 + s2 * p
+    p = 5.0 / 112.0 + s2 * p
+    p = 3.0 / 40.0 + s2 * p
+    p = 1.0 / 6.0 + s2 * p
+    return s * (1.0 + s2 * p)
 
 
 @nb.njit(inline="always", **JIT)
 def wrap_angle(a):
-    """Wrap to (-pi, pi]."""
-    if a > PI or a <= -PI:
-        a = a - TWO_PI * math.floor((a + PI) / TWO_PI)
-        if a <= -PI:
-            a += TWO_PI
-    return a
+    """Wrap to [-pi, pi) (branch-free, so that row loops vectorise)."""
+    return a - TWO_PI * math.floor((a + PI) / TWO_PI)
 
 
 @nb.njit(inline="always", **JIT)
-def bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation):
-    """Return (rx, ry, l, delta_n, delta_s) of bond b."""
-    i = bi[b]
-    j = bj[b]
+def rel_angle(sa, ca):
+    """atan2(sa, ca): the series where it is exact, libm elsewhere."""
+    r = math.sqrt(sa * sa + ca * ca)
+    s = sa / r
+    if ca > 0.0 and abs(s) <= SERIES_LIMIT:
+        return asin_series(s)
+    return math.atan2(sa, ca)
+
+
+@nb.njit(inline="always", **JIT)
+def slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation):
+    """(rx, ry, l, delta_n, delta_s) of slot b, exact (scalar path)."""
+    k = b // n
+    i = b - k * n
+    j = bond_j[b]
     rx = x[j] - x[i]
-    ry = y[j] + bimg[b] * width - y[i]
+    ry = y[j] + bond_image[b] * width - y[i]
     l = math.sqrt(rx * rx + ry * ry)
-    c0 = bc0[b]
-    s0 = bs0[b]
-    alpha = rel_angle(c0 * ry - s0 * rx, c0 * rx + s0 * ry)
-    a = 2.0 * alpha
+    c0 = SLOT_COS[k]
+    s0 = SLOT_SIN[k]
+    a = 2.0 * rel_angle(c0 * ry - s0 * rx, c0 * rx + s0 * ry)
     if rotation:
-        a -= th[i] + th[j]
-    return rx, ry, l, l - l0, 0.5 * l0 * wrap_angle(a)
+        a = wrap_angle(a - th[i] - th[j])
+    return rx, ry, l, l - l0, 0.5 * l0 * a
 
 
-@nb.njit(parallel=True, **JIT)
-def accumulate_bond_forces(
-    chunk_start,
-    bi,
-    bj,
-    bimg,
-    bc0,
-    bs0,
-    state,
-    e_break,
-    x,
-    y,
-    th,
-    vx,
-    vy,
-    fx,
-    fy,
-    tq,
-    k_n,
-    k_s,
-    l0,
-    width,
-    gamma,
-    rotation,
-    fracture,
-    chunk_fracture,
-    chunk_breaks,
-):
-    """Add the forces and torques of every intact bond to fx, fy, tq.
+@nb.njit(inline="always", **JIT)
+def _pair(rx, ry, thsum, c0, s0, st, k_n, k_s, l0, rotation):
+    """Series-path force of one slot: (gx, gy, torque, fracture energy, needs exact path).
 
-    gamma > 0 adds the normal dashpot F_i += gamma ((v_j - v_i) . n) n (velocities as passed).
-    With ``fracture`` a bond whose 1/2 k_n max(dn,0)^2 + 1/2 k_s ds^2 reaches e_break[b] breaks
-    in this call (state 2) and exerts no force; the energy is added to chunk_fracture[c] and the
-    count to chunk_breaks[c].
+    Scalars only: an array argument here would cost reference counting on every slot and keep
+    the row loops from vectorising. st is 1 for an intact bond, 0 otherwise (a multiplier, not
+    a branch, for the same reason).
     """
-    n_chunks = chunk_start.shape[0] - 1
-    for parity in range(2):
-        n_half = (n_chunks - parity + 1) // 2
-        for q in nb.prange(n_half):
-            c = 2 * q + parity
-            e_frac = 0.0
-            n_new = 0
-            for b in range(chunk_start[c], chunk_start[c + 1]):
-                if state[b] != 1:
-                    continue
-                rx, ry, l, dn, ds = bond_geometry(
-                    b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation
-                )
-                if fracture:
-                    dnt = dn if dn > 0.0 else 0.0
-                    e = 0.5 * k_n * dnt * dnt + 0.5 * k_s * ds * ds
-                    if e >= e_break[b]:
-                        state[b] = 2
-                        e_frac += e
-                        n_new += 1
-                        continue
-                i = bi[b]
-                j = bj[b]
-                inv_l = 1.0 / l
-                nx = rx * inv_l
-                ny = ry * inv_l
-                fn = k_n * dn
-                if gamma > 0.0:
-                    fn += gamma * ((vx[j] - vx[i]) * nx + (vy[j] - vy[i]) * ny)
-                ft = k_s * ds * l0 * inv_l
-                gx = fn * nx - ft * ny
-                gy = fn * ny + ft * nx
-                fx[i] += gx
-                fy[i] += gy
-                fx[j] -= gx
-                fy[j] -= gy
-                if rotation:
-                    t = 0.5 * l0 * k_s * ds
-                    tq[i] += t
-                    tq[j] += t
-            chunk_fracture[c] += e_frac
-            chunk_breaks[c] += n_new
+    # 1e-300 changes no real length but keeps a slot that joins a site to itself (a one-column
+    # strip) finite: it is masked by st = 0, and NaN * 0 would not be
+    l = math.sqrt(rx * rx + ry * ry + 1e-300)
+    il = 1.0 / l
+    s = (c0 * ry - s0 * rx) * il
+    a = 2.0 * asin_series(s)
+    if rotation:
+        a = wrap_angle(a - thsum)
+    ds = 0.5 * l0 * a
+    dn = l - l0
+    fn = k_n * dn * st
+    ft = k_s * ds * l0 * il * st
+    dnt = max(dn, 0.0)
+    e = (0.5 * k_n * dnt * dnt + 0.5 * k_s * ds * ds) * st
+    bad = ((c0 * rx + s0 * ry <= 0.0) | (abs(s) > SERIES_LIMIT)) & (st > 0.0)
+    return (fn * rx - ft * ry) * il, (fn * ry + ft * rx) * il, 0.5 * l0 * k_s * ds * st, e, bad
 
 
 @nb.njit(**JIT)
-def bond_energy(bi, bj, bimg, bc0, bs0, state, x, y, th, k_n, k_s, l0, width, rotation):
-    """Strain energy stored in the intact bonds."""
-    u = 0.0
-    for b in range(bi.shape[0]):
+def _run(k, lo, hi, i0, j0, shift, n, x, y, th, state, e_break, k_n, k_s, l0, rotation, gx, gy,
+         gt, ge, gb):  # fmt: skip
+    """Slots of direction k for columns lo..hi-1 of a row: i = i0 + c, j = j0 + c.
+
+    gb flags the slots the scalar pass must see: outside the series, or breaking. Returns how
+    many there are.
+    """
+    c0 = SLOT_COS[k]
+    s0 = SLOT_SIN[k]
+    sb = k * n + i0
+    n_flag = 0
+    for c in range(lo, hi):
+        i = i0 + c
+        j = j0 + c
+        st = 1.0 if state[sb + c] == 1 else 0.0
+        thsum = th[i] + th[j] if rotation else 0.0
+        fx_, fy_, t_, e_, bad = _pair(
+            x[j] - x[i], y[j] + shift - y[i], thsum, c0, s0, st, k_n, k_s, l0, rotation
+        )
+        # branch-free: e_break is infinite where nothing can break
+        bad = bad | ((e_ >= e_break[sb + c]) & (st > 0.0))
+        gx[c] = fx_
+        gy[c] = fy_
+        if rotation:
+            gt[c] = t_
+        ge[c] = e_
+        gb[c] = bad
+        n_flag += bad
+    return n_flag
+
+
+@nb.njit(**JIT)
+def _scatter(lo, hi, j0, gx, gy, gt, fx, fy, tq, rotation):
+    for c in range(lo, hi):
+        fx[j0 + c] -= gx[c]
+        fy[j0 + c] -= gy[c]
+    if rotation:
+        for c in range(lo, hi):
+            tq[j0 + c] += gt[c]
+
+
+@nb.njit(**JIT)
+def _slot_columns(k, odd, C):
+    """Where the slots of direction k of a row reach: ((lo, hi, offset), (edge, edge offset,
+    image)) with j = (row or next row) + offset + c on lo..hi-1, and one wrapping column
+    (edge = -1: none). Even rows reach columns c (+30 deg) and c - 1 (-30 deg) of the next
+    row, odd rows c + 1 and c."""
+    if k == 0 or (k == 1 and odd):
+        return 0, C - 1, 1, C - 1, 1 - C, 1
+    if k == 2 and not odd:
+        return 1, C, -1, 0, C - 1, -1
+    return 0, C, 0, -1, 0, 0
+
+
+@nb.njit(**JIT)
+def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, state, e_break,
+               k_n, k_s, l0, width, rotation, fracture, gx, gy, gt, ge, gb):  # fmt: skip
+    """All slots of direction k (a literal at each call) of one row: forces on both ends.
+
+    Returns (fracture energy, bonds broken). The row buffers gx.. hold one direction at a time,
+    so that they stay in L1.
+    """
+    lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
+    jrow = base if k == 0 else base + C
+    n_flag = _run(
+        k,
+        lo,
+        hi,
+        base,
+        jrow + off,
+        0.0,
+        n,
+        x,
+        y,
+        th,
+        state,
+        e_break,
+        k_n,
+        k_s,
+        l0,
+        rotation,
+        gx,
+        gy,
+        gt,
+        ge,
+        gb,
+    )
+    if edge >= 0:
+        n_flag += _run(
+            k,
+            edge,
+            edge + 1,
+            base,
+            jrow + eoff,
+            img * width,
+            n,
+            x,
+            y,
+            th,
+            state,
+            e_break,
+            k_n,
+            k_s,
+            l0,
+            rotation,
+            gx,
+            gy,
+            gt,
+            ge,
+            gb,
+        )
+    e_frac = 0.0
+    n_new = 0
+    if n_flag > 0:
+        # scalar pass: the exact path where the series does not hold, then fracture
+        for c in range(C):
+            if not gb[c]:
+                continue
+            b = k * n + base + c
+            if state[b] != 1:
+                continue
+            gx[c], gy[c], gt[c], ge[c] = _exact(
+                b, n, bond_j, bond_image, x, y, th, width, k_n, k_s, l0, rotation
+            )
+            if fracture and ge[c] >= e_break[b]:
+                state[b] = 2
+                e_frac += ge[c]
+                n_new += 1
+                gx[c] = 0.0
+                gy[c] = 0.0
+                gt[c] = 0.0
+    # near ends (contiguous), then far ends (a contiguous run and one wrapping column)
+    for c in range(C):
+        fx[base + c] += gx[c]
+        fy[base + c] += gy[c]
+    if rotation:
+        for c in range(C):
+            tq[base + c] += gt[c]
+    _scatter(lo, hi, jrow + off, gx, gy, gt, fx, fy, tq, rotation)
+    if edge >= 0:
+        _scatter(edge, edge + 1, jrow + eoff, gx, gy, gt, fx, fy, tq, rotation)
+    return e_frac, n_new
+
+
+@nb.njit(**JIT)
+def _chunk(
+    ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx,
+    fy, tq, k_n, k_s, l0, width, rotation, fracture,
+):  # fmt: skip
+    """Bond forces of one chunk of rows; returns (fracture energy, bonds broken).
+
+    ``rotation`` is a compile-time constant in each caller below: a run-time flag inside the
+    row loops keeps the compiler from vectorising them (likewise fracture is tested
+    branch-free, with an infinite e_break where nothing can break, and the dashpot has a
+    kernel of its own).
+    """
+    n = x.shape[0]
+    C = n_cols
+    gx = np.zeros(C)
+    gy = np.zeros(C)
+    gt = np.zeros(C)
+    ge = np.zeros(C)
+    gb = np.zeros(C, np.bool_)
+    e_frac = 0.0
+    n_new = 0
+    for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
+        odd = ((row_start + r) & 1) == 1
+        base = r * C
+        e, m = _direction(
+            0,
+            odd,
+            base,
+            C,
+            n,
+            bond_j,
+            bond_image,
+            x,
+            y,
+            th,
+            fx,
+            fy,
+            tq,
+            state,
+            e_break,
+            k_n,
+            k_s,
+            l0,
+            width,
+            rotation,
+            fracture,
+            gx,
+            gy,
+            gt,
+            ge,
+            gb,
+        )
+        e_frac += e
+        n_new += m
+        if r + 1 < n_rows:  # the last row has no slots to a next row
+            e, m = _direction(
+                1,
+                odd,
+                base,
+                C,
+                n,
+                bond_j,
+                bond_image,
+                x,
+                y,
+                th,
+                fx,
+                fy,
+                tq,
+                state,
+                e_break,
+                k_n,
+                k_s,
+                l0,
+                width,
+                rotation,
+                fracture,
+                gx,
+                gy,
+                gt,
+                ge,
+                gb,
+            )
+            e_frac += e
+            n_new += m
+            e, m = _direction(
+                2,
+                odd,
+                base,
+                C,
+                n,
+                bond_j,
+                bond_image,
+                x,
+                y,
+                th,
+                fx,
+                fy,
+                tq,
+                state,
+                e_break,
+                k_n,
+                k_s,
+                l0,
+                width,
+                rotation,
+                fracture,
+                gx,
+                gy,
+                gt,
+                ge,
+                gb,
+            )
+            e_frac += e
+            n_new += m
+    return e_frac, n_new
+
+
+@nb.njit(parallel=True, **JIT)
+def _bonds_norot(
+    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
+    tq, k_n, k_s, l0, width, fracture, chunk_fracture, chunk_breaks,
+):  # fmt: skip
+    n_chunks = chunk_rows.shape[0] - 1
+    for parity in range(2):
+        for q in nb.prange((n_chunks - parity + 1) // 2):
+            ch = 2 * q + parity
+            e, m = _chunk(
+                ch,
+                row_start,
+                n_rows,
+                n_cols,
+                chunk_rows,
+                bond_j,
+                bond_image,
+                state,
+                e_break,
+                x,
+                y,
+                th,
+                fx,
+                fy,
+                tq,
+                k_n,
+                k_s,
+                l0,
+                width,
+                False,
+                fracture,
+            )
+            chunk_fracture[ch] += e
+            chunk_breaks[ch] += m
+
+
+@nb.njit(parallel=True, **JIT)
+def _bonds_rot(
+    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
+    tq, k_n, k_s, l0, width, fracture, chunk_fracture, chunk_breaks,
+):  # fmt: skip
+    n_chunks = chunk_rows.shape[0] - 1
+    for parity in range(2):
+        for q in nb.prange((n_chunks - parity + 1) // 2):
+            ch = 2 * q + parity
+            e, m = _chunk(
+                ch,
+                row_start,
+                n_rows,
+                n_cols,
+                chunk_rows,
+                bond_j,
+                bond_image,
+                state,
+                e_break,
+                x,
+                y,
+                th,
+                fx,
+                fy,
+                tq,
+                k_n,
+                k_s,
+                l0,
+                width,
+                True,
+                fracture,
+            )
+            chunk_fracture[ch] += e
+            chunk_breaks[ch] += m
+
+
+@nb.njit(**JIT)
+def accumulate_bond_forces(
+    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, vx, vy,
+    fx, fy, tq, k_n, k_s, l0, width, gamma, rotation, fracture, chunk_fracture, chunk_breaks,
+):  # fmt: skip
+    """Add the forces and torques of every intact bond to fx, fy, tq.
+
+    With ``fracture``, a bond whose 1/2 k_n max(dn,0)^2 + 1/2 k_s ds^2 reaches e_break[b]
+    breaks in this call (state 2) and exerts no force; its energy is added to chunk_fracture[c]
+    and the count to chunk_breaks[c]. Velocities enter only through the dashpot (gamma > 0).
+    """
+    if rotation:
+        _bonds_rot(
+            row_start,
+            n_rows,
+            n_cols,
+            chunk_rows,
+            bond_j,
+            bond_image,
+            state,
+            e_break,
+            x,
+            y,
+            th,
+            fx,
+            fy,
+            tq,
+            k_n,
+            k_s,
+            l0,
+            width,
+            fracture,
+            chunk_fracture,
+            chunk_breaks,
+        )
+    else:
+        _bonds_norot(
+            row_start,
+            n_rows,
+            n_cols,
+            chunk_rows,
+            bond_j,
+            bond_image,
+            state,
+            e_break,
+            x,
+            y,
+            th,
+            fx,
+            fy,
+            tq,
+            k_n,
+            k_s,
+            l0,
+            width,
+            fracture,
+            chunk_fracture,
+            chunk_breaks,
+        )
+    if gamma > 0.0:
+        accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, width, gamma)
+
+
+@nb.njit(**JIT)
+def accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, width, gamma):
+    """The bond dashpots: F_i += gamma ((v_j - v_i) . n) n, F_j -= the same (serial)."""
+    n = x.shape[0]
+    for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
-        _, _, _, dn, ds = bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation)
+        i = b % n
+        j = bond_j[b]
+        rx = x[j] - x[i]
+        ry = y[j] + bond_image[b] * width - y[i]
+        l2 = rx * rx + ry * ry
+        g = gamma * ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / l2
+        fx[i] += g * rx
+        fy[i] += g * ry
+        fx[j] -= g * rx
+        fy[j] -= g * ry
+
+
+@nb.njit(inline="always", **JIT)
+def _exact(b, n, bond_j, bond_image, x, y, th, width, k_n, k_s, l0, rotation):
+    """(gx, gy, torque, fracture energy) of slot b by the exact (atan2) path."""
+    rx, ry, l, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
+    fn = k_n * dn
+    ft = k_s * ds * l0 / l
+    dnt = max(dn, 0.0)
+    e = 0.5 * k_n * dnt * dnt + 0.5 * k_s * ds * ds
+    return (fn * rx - ft * ry) / l, (fn * ry + ft * rx) / l, 0.5 * l0 * k_s * ds, e
+
+
+@nb.njit(**JIT)
+def bond_energy(bond_j, bond_image, state, x, y, th, k_n, k_s, l0, width, rotation):
+    """Strain energy stored in the intact bonds."""
+    n = x.shape[0]
+    u = 0.0
+    for b in range(bond_j.shape[0]):
+        if state[b] != 1:
+            continue
+        _, _, _, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
         u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
     return u
 
 
 @nb.njit(**JIT)
 def bond_virial_xx(
-    bonds, weight, bi, bj, bimg, bc0, bs0, state, x, y, th, k_n, k_s, l0, width, rotation
+    slots, weight, bond_j, bond_image, state, x, y, th, k_n, k_s, l0, width, rotation
 ):
-    """Sum over the listed bonds of weight * r_x * F_i,x (the xx virial of those bonds)."""
+    """Sum over the listed slots of weight * r_x * F_i,x (the xx virial of those bonds)."""
+    n = x.shape[0]
     s = 0.0
-    for q in range(bonds.shape[0]):
-        b = bonds[q]
+    for q in range(slots.shape[0]):
+        b = slots[q]
         if state[b] != 1:
             continue
-        rx, ry, l, dn, ds = bond_geometry(b, bi, bj, bimg, bc0, bs0, x, y, th, width, l0, rotation)
-        nx = rx / l
-        ny = ry / l
-        gx = k_n * dn * nx - k_s * ds * l0 / l * ny
+        rx, ry, l, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
+        gx = (k_n * dn * rx - k_s * ds * l0 / l * ry) / l
         s += weight[q] * rx * gx
     return s
 
 
-def bond_forces_reference(bi, bj, bimg, phi0, state, x, y, th, k_n, k_s, l0, width):
+@nb.njit(**JIT)
+def bond_damping_power(bond_j, bond_image, state, x, y, vx, vy, width, gamma):
+    """Power dissipated by the bond dashpots, gamma ((v_j - v_i) . n)^2."""
+    n = x.shape[0]
+    p = 0.0
+    for b in range(bond_j.shape[0]):
+        if state[b] != 1:
+            continue
+        i = b % n
+        j = bond_j[b]
+        rx = x[j] - x[i]
+        ry = y[j] + bond_image[b] * width - y[i]
+        dv = ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / math.sqrt(rx * rx + ry * ry)
+        p += gamma * dv * dv
+    return p
+
+
+def bond_forces_reference(bond_i, bond_j, bond_image, phi0, state, x, y, th, k_n, k_s, l0, width):
     """Plain-numpy reference of the same formulas (for tests): returns fx, fy, tq, energy."""
     ok = state == 1
-    i, j = bi[ok], bj[ok]
+    i, j = bond_i[ok], bond_j[ok]
     rx = x[j] - x[i]
-    ry = y[j] + bimg[ok] * width - y[i]
+    ry = y[j] + bond_image[ok] * width - y[i]
     l = np.hypot(rx, ry)
     nx, ny = rx / l, ry / l
     phi = np.arctan2(ry, rx)

@@ -27,11 +27,13 @@ def min_image(dy, width):
 
 
 @nb.njit(**JIT)
-def bonded(i, j, nbr_start, nbr_bond, bi, bj, state):
-    """True when i and j share an intact bond."""
-    for k in range(nbr_start[i], nbr_start[i + 1]):
-        b = nbr_bond[k]
-        if state[b] == 1 and (bi[b] == j or bj[b] == j):
+def bonded(i, j, bond_j, state):
+    """True when i and j share an intact bond (a forward slot of one of them)."""
+    n = state.shape[0] // 3
+    for k in range(3):
+        if state[k * n + i] == 1 and bond_j[k * n + i] == j:
+            return True
+        if state[k * n + j] == 1 and bond_j[k * n + j] == i:
             return True
     return False
 
@@ -44,10 +46,7 @@ def build_pairs(
     y,
     width,
     cutoff,
-    nbr_start,
-    nbr_bond,
-    bi,
-    bj,
+    bond_j,
     state,
     pair_i,
     pair_j,
@@ -136,7 +135,7 @@ def build_pairs(
                     dy = min_image(y[r] - y[p], width)
                     if dx * dx + dy * dy >= cut2:
                         continue
-                    if bonded(p, r, nbr_start, nbr_bond, bi, bj, state):
+                    if bonded(p, r, bond_j, state):
                         continue
                     if n < cap:
                         pair_i[n] = p
@@ -266,3 +265,25 @@ def contact_virial_xx(n_pairs, pair_i, pair_j, pair_ft, slab, n_slabs, x, y, k_n
         if slab[j] >= 0:
             out[slab[j]] += 0.5 * g
     return out
+
+
+@nb.njit(**JIT)
+def min_separation(bond_j, bond_image, state, x, y, width, n_pairs, pair_i, pair_j):
+    """Smallest centre distance over intact bonds and contact pairs (the validity guard)."""
+    n = x.shape[0]
+    m2 = np.inf
+    for b in range(bond_j.shape[0]):
+        if state[b] != 1:
+            continue
+        i = b % n
+        j = bond_j[b]
+        rx = x[j] - x[i]
+        ry = y[j] + bond_image[b] * width - y[i]
+        m2 = min(m2, rx * rx + ry * ry)
+    for q in range(max(n_pairs, 0)):
+        i = pair_i[q]
+        j = pair_j[q]
+        rx = x[j] - x[i]
+        ry = min_image(y[j] - y[i], width)
+        m2 = min(m2, rx * rx + ry * ry)
+    return math.sqrt(m2)

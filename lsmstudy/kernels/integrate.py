@@ -2,24 +2,19 @@
 
     v_{n+1/2} = v_n + (dt/2) F_n / m,   x_{n+1} = x_n + dt v_{n+1/2}
     F_{n+1} = F(x_{n+1}, v_{n+1/2}),     v_{n+1} = v_{n+1/2} + (dt/2) F_{n+1} / m
-and the same for (theta, omega, tau, I). A particle with inv_mass 0 (a piston row) keeps its
-velocity. ``acc`` books the energy that leaves or enters the particles' mechanical energy:
+and the same for (theta, omega, tau, I). A particle with inv_mass 0 (a piston row, an absent
+site) keeps its velocity. ``acc`` books the energy that leaves or enters the particles:
     acc[0] fracture, acc[1] friction, acc[2] bond damping, acc[3] absorbed by the rear dashpot,
-    acc[4] work done by the piston, acc[5] bonds broken, acc[6] contact strain energy (last step),
-    acc[7] external force on the piston at the last step
+    acc[4] work done by the piston, acc[5] bonds broken, acc[6] contact strain energy (last
+    step), acc[7] external force on the piston at the last step (for the trapezoid rule)
 """
 
 import numba as nb
 import numpy as np
 
 from . import JIT
-from .bonds import accumulate_bond_forces
-from .contacts import (
-    accumulate_contact_forces,
-    build_pairs,
-    friction_power,
-    skin_exceeded,
-)
+from .bonds import accumulate_bond_forces, bond_damping_power
+from .contacts import accumulate_contact_forces, build_pairs, friction_power, skin_exceeded
 
 (
     ACC_FRACTURE,
@@ -46,14 +41,18 @@ def kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation):
 
 
 @nb.njit(parallel=True, **JIT)
-def drift_and_clear(x, y, th, vx, vy, om, fx, fy, tq, dt, rotation):
-    """x += dt v, theta += dt omega; forces and torques set to zero."""
+def kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation):
+    """The first half of a step in one pass: v += h F/m, x += dt v; forces set to zero."""
     for i in nb.prange(x.shape[0]):
+        a = h * inv_mass[i]
+        vx[i] += a * fx[i]
+        vy[i] += a * fy[i]
         x[i] += dt * vx[i]
         y[i] += dt * vy[i]
         fx[i] = 0.0
         fy[i] = 0.0
         if rotation:
+            om[i] += a * inertia_ratio * tq[i]
             th[i] += dt * om[i]
             tq[i] = 0.0
 
@@ -63,7 +62,7 @@ def kinetic_energy(vx, vy, om, mass, inertia, rotation):
     """Translational and rotational kinetic energy (equal masses).
 
     Serial on purpose: a parallel reduction's order depends on the thread count, and the
-    outputs are bit-for-bit the same for any number of threads.
+    outputs are the same to the bit for any number of threads.
     """
     e = 0.0
     for i in range(vx.shape[0]):
@@ -79,10 +78,10 @@ def kinetic_energy(vx, vy, om, mass, inertia, rotation):
 
 @nb.njit(**JIT)
 def process_breaks(
-    chunk_start,
+    chunk_rows,
+    n_cols,
     chunk_breaks,
-    bi,
-    bj,
+    bond_j,
     state,
     is_cand,
     cand,
@@ -100,26 +99,28 @@ def process_breaks(
     Both ends become candidates (their skin reference is their present position). The caller
     has made room in the pair buffers. Returns (n_cand, n_pairs).
     """
-    for c in range(chunk_start.shape[0] - 1):
+    n = x.shape[0]
+    for c in range(chunk_rows.shape[0] - 1):
         if chunk_breaks[c] == 0:
             continue
         chunk_breaks[c] = 0
-        for b in range(chunk_start[c], chunk_start[c + 1]):
-            if state[b] != 2:
-                continue
-            state[b] = 0
-            i = bi[b]
-            j = bj[b]
-            for p in (i, j):
-                if not is_cand[p]:
-                    is_cand[p] = True
-                    cand[n_cand] = p
-                    n_cand += 1
-                    ref_x[p] = x[p]
-                    ref_y[p] = y[p]
-            pair_i[n_pairs] = min(i, j)
-            pair_j[n_pairs] = max(i, j)
-            n_pairs += 1
+        for k in range(3):
+            for i in range(chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols):
+                b = k * n + i
+                if state[b] != 2:
+                    continue
+                state[b] = 0
+                j = np.int64(bond_j[b])
+                for p in (np.int64(i), j):
+                    if not is_cand[p]:
+                        is_cand[p] = True
+                        cand[n_cand] = p
+                        n_cand += 1
+                        ref_x[p] = x[p]
+                        ref_y[p] = y[p]
+                pair_i[n_pairs] = min(i, j)
+                pair_j[n_pairs] = max(i, j)
+                n_pairs += 1
     return n_cand, n_pairs
 
 
@@ -132,40 +133,11 @@ def grown(a, size):
 
 @nb.njit(**JIT)
 def rebuild_pairs(
-    cand,
-    counts,
-    x,
-    y,
-    width,
-    cutoff,
-    nbr_start,
-    nbr_bond,
-    bi,
-    bj,
-    state,
-    pair_i,
-    pair_j,
-    pair_ft,
-    ref_x,
-    ref_y,
+    cand, counts, x, y, width, cutoff, bond_j, state, pair_i, pair_j, pair_ft, ref_x, ref_y
 ):
     """Rebuild the pair list, growing its buffers as needed; returns the buffers."""
     n = build_pairs(
-        cand,
-        counts[0],
-        x,
-        y,
-        width,
-        cutoff,
-        nbr_start,
-        nbr_bond,
-        bi,
-        bj,
-        state,
-        pair_i,
-        pair_j,
-        ref_x,
-        ref_y,
+        cand, counts[0], x, y, width, cutoff, bond_j, state, pair_i, pair_j, ref_x, ref_y
     )
     if n < 0:
         size = 2 * (-n) + 64
@@ -173,21 +145,7 @@ def rebuild_pairs(
         pair_j = np.zeros(size, pair_j.dtype)
         pair_ft = np.zeros(size)
         n = build_pairs(
-            cand,
-            counts[0],
-            x,
-            y,
-            width,
-            cutoff,
-            nbr_start,
-            nbr_bond,
-            bi,
-            bj,
-            state,
-            pair_i,
-            pair_j,
-            ref_x,
-            ref_y,
+            cand, counts[0], x, y, width, cutoff, bond_j, state, pair_i, pair_j, ref_x, ref_y
         )
     counts[1] = n
     counts[2] += 1
@@ -195,72 +153,35 @@ def rebuild_pairs(
 
 
 @nb.njit(**JIT)
+def boundary_forces(fx, vx, rear_idx, rear_impedance):
+    """The rear dashpot, F = -Z v_x per particle of the rear row (Z = rho c_L d)."""
+    if rear_impedance > 0.0:
+        for q in range(rear_idx.shape[0]):
+            p = rear_idx[q]
+            fx[p] -= rear_impedance * vx[p]
+
+
+@nb.njit(**JIT)
 def advance(
-    n_steps,
-    dt,
-    x,
-    y,
-    th,
-    vx,
-    vy,
-    om,
-    fx,
-    fy,
-    tq,
-    inv_mass,
-    chunk_start,
-    bi,
-    bj,
-    bimg,
-    bc0,
-    bs0,
-    state,
-    e_break,
-    nbr_start,
-    nbr_bond,
-    is_cand,
-    cand,
-    counts,
-    ref_x,
-    ref_y,
-    pair_i,
-    pair_j,
-    pair_ft,
-    piston_idx,
-    rear_idx,
-    acc,
-    chunk_fracture,
-    chunk_breaks,
-    k_n,
-    k_s,
-    l0,
-    mass,
-    inertia,
-    width,
-    gamma,
-    rotation,
-    fracture,
-    contacts,
-    mu,
-    v_eps,
-    skin,
-    rear_impedance,
-    piston_velocity,
-):
+    n_steps, dt, x, y, th, vx, vy, om, fx, fy, tq, inv_mass,
+    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break,
+    is_cand, cand, counts, ref_x, ref_y, pair_i, pair_j, pair_ft,
+    piston_idx, rear_idx, acc, chunk_fracture, chunk_breaks,
+    k_n, k_s, l0, mass, inertia, width, gamma, rotation, fracture, contacts,
+    mu, v_eps, skin, rear_impedance, piston_velocity,
+):  # fmt: skip
     """Run n_steps steps; returns the pair buffers (grown if they overflowed).
 
     counts = [n_cand, n_pairs, n_rebuilds]; n_pairs < 0 asks for a rebuild. F must hold the
-    forces of the present state on entry (see ``recompute_forces``); acc[7] holds the external
-    force on the piston at the last step, for the trapezoid rule of its work.
+    forces of the present state on entry (see ``recompute_forces``).
     """
     h = 0.5 * dt
     inertia_ratio = mass / inertia
     ft_cap = 0.5 * (mass / 6.0) / dt
     cutoff = l0 + skin
-    n_chunks = chunk_start.shape[0] - 1
+    n_chunks = chunk_rows.shape[0] - 1
     for _ in range(n_steps):
-        kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
-        drift_and_clear(x, y, th, vx, vy, om, fx, fy, tq, dt, rotation)
+        kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation)
         if contacts and (
             counts[1] < 0 or skin_exceeded(cand, counts[0], x, y, ref_x, ref_y, 0.5 * skin)
         ):
@@ -271,10 +192,7 @@ def advance(
                 y,
                 width,
                 cutoff,
-                nbr_start,
-                nbr_bond,
-                bi,
-                bj,
+                bond_j,
                 state,
                 pair_i,
                 pair_j,
@@ -286,12 +204,12 @@ def advance(
             for c in range(n_chunks):
                 chunk_fracture[c] = 0.0
         accumulate_bond_forces(
-            chunk_start,
-            bi,
-            bj,
-            bimg,
-            bc0,
-            bs0,
+            row_start,
+            n_rows,
+            n_cols,
+            chunk_rows,
+            bond_j,
+            bond_image,
             state,
             e_break,
             x,
@@ -325,10 +243,10 @@ def advance(
                     pair_j = grown(pair_j, size)
                     pair_ft = grown(pair_ft, size)
                 counts[0], counts[1] = process_breaks(
-                    chunk_start,
+                    chunk_rows,
+                    n_cols,
                     chunk_breaks,
-                    bi,
-                    bj,
+                    bond_j,
                     state,
                     is_cand,
                     cand,
@@ -343,7 +261,7 @@ def advance(
                 )
         if gamma > 0.0:
             acc[ACC_DAMPING] += dt * bond_damping_power(
-                bi, bj, bimg, state, x, y, vx, vy, width, gamma
+                bond_j, bond_image, state, x, y, vx, vy, width, gamma
             )
         if contacts and counts[1] > 0:
             acc[ACC_CONTACT] = accumulate_contact_forces(
@@ -369,10 +287,7 @@ def advance(
             )
         else:
             acc[ACC_CONTACT] = 0.0
-        if rear_impedance > 0.0:
-            for q in range(rear_idx.shape[0]):
-                p = rear_idx[q]
-                fx[p] -= rear_impedance * vx[p]
+        boundary_forces(fx, vx, rear_idx, rear_impedance)
         f_piston = 0.0
         for q in range(piston_idx.shape[0]):
             f_piston -= fx[piston_idx[q]]
@@ -395,72 +310,25 @@ def advance(
 
 
 @nb.njit(**JIT)
-def bond_damping_power(bi, bj, bimg, state, x, y, vx, vy, width, gamma):
-    """Power dissipated by the bond dashpots, gamma ((v_j - v_i) . n)^2."""
-    p = 0.0
-    for b in range(bi.shape[0]):
-        if state[b] != 1:
-            continue
-        i = bi[b]
-        j = bj[b]
-        rx = x[j] - x[i]
-        ry = y[j] + bimg[b] * width - y[i]
-        l = np.sqrt(rx * rx + ry * ry)
-        dv = ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / l
-        p += gamma * dv * dv
-    return p
-
-
-@nb.njit(**JIT)
 def recompute_forces(
-    x,
-    y,
-    th,
-    vx,
-    vy,
-    om,
-    fx,
-    fy,
-    tq,
-    chunk_start,
-    bi,
-    bj,
-    bimg,
-    bc0,
-    bs0,
-    state,
-    e_break,
-    counts,
-    pair_i,
-    pair_j,
-    pair_ft,
-    rear_idx,
-    k_n,
-    k_s,
-    l0,
-    width,
-    gamma,
-    rotation,
-    contacts,
-    mu,
-    v_eps,
-    ft_cap,
-    rear_impedance,
-):
+    x, y, th, vx, vy, om, fx, fy, tq, row_start, n_rows, n_cols, chunk_rows, bond_j,
+    bond_image, state, e_break, counts, pair_i, pair_j, pair_ft, rear_idx, k_n, k_s, l0,
+    width, gamma, rotation, contacts, mu, v_eps, ft_cap, rear_impedance,
+):  # fmt: skip
     """Forces of the present state, without fracture (the start of a run)."""
     fx[:] = 0.0
     fy[:] = 0.0
     tq[:] = 0.0
-    n_chunks = chunk_start.shape[0] - 1
+    n_chunks = chunk_rows.shape[0] - 1
     cf = np.zeros(n_chunks)
     cb = np.zeros(n_chunks, np.int64)
     accumulate_bond_forces(
-        chunk_start,
-        bi,
-        bj,
-        bimg,
-        bc0,
-        bs0,
+        row_start,
+        n_rows,
+        n_cols,
+        chunk_rows,
+        bond_j,
+        bond_image,
         state,
         e_break,
         x,
@@ -503,7 +371,4 @@ def recompute_forces(
             ft_cap,
             rotation,
         )
-    if rear_impedance > 0.0:
-        for q in range(rear_idx.shape[0]):
-            p = rear_idx[q]
-            fx[p] -= rear_impedance * vx[p]
+    boundary_forces(fx, vx, rear_idx, rear_impedance)
