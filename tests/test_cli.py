@@ -1,0 +1,76 @@
+"""The real command-line entry point."""
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import xarray as xr
+
+BIN = Path(sys.executable).parent / "lsmstudy"
+
+TINY = """
+[sample]
+length = 0.2e-3
+width = 40e-6
+particle_diameter = 10e-6
+[drive]
+kind = "flyer"
+thickness = 50e-6
+velocity = 20.0
+[fracture]
+criterion = "none"
+[outputs]
+n_probes = 2
+"""
+
+
+def run(*args, **kw):
+    return subprocess.run([str(BIN), *args], capture_output=True, text=True, **kw)
+
+
+def test_help_is_fast_and_imports_nothing_heavy():
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        out = run("--help")
+        times.append(time.perf_counter() - t0)
+        assert out.returncode == 0 and "case" in out.stdout
+    assert min(times) < 1.0
+    probe = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, lsmstudy.cli; print(sorted(m for m in ('numba', 'dask', 'xarray', "
+            "'matplotlib') if m in sys.modules))",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert probe.stdout.strip() == "[]"
+
+
+def test_case_command_writes_a_dataset(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY)
+    out_file = tmp_path / "out" / "tiny.nc"
+    out = run("case", str(case), "-o", str(out_file))
+    assert out.returncode == 0, out.stderr
+    assert f"wrote {out_file}" in out.stdout
+    with xr.open_dataset(out_file) as ds:
+        assert ds.free_surface_velocity.attrs["units"] == "m s-1"
+        assert ds.attrs["case.drive.velocity"] == 20.0
+        assert float(ds.free_surface_velocity.max()) > 15.0
+    assert not list(out_file.parent.glob("*.part"))  # nothing half-written left behind
+
+
+def test_bad_key_is_a_clear_error_and_writes_nothing(tmp_path):
+    case = tmp_path / "bad.toml"
+    case.write_text(TINY.replace("velocity = 20.0", "velocty = 20.0"))
+    out_file = tmp_path / "bad.nc"
+    out = run("case", str(case), "-o", str(out_file))
+    assert out.returncode == 2
+    assert "drive.velocty: unknown key (did you mean 'velocity'?)" in out.stderr
+    assert str(case) in out.stderr
+    assert not out_file.exists()
