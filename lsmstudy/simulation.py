@@ -226,12 +226,12 @@ class Simulation:
             )
         )
 
-    def strain_energy(self) -> float:
-        """Bonds and contacts (the contact part as of the last force evaluation)."""
-        bonds, _, _ = _kernels()
+    def _bond_args(self) -> tuple:
+        """(bond_j, bond_image, state, x, y, theta, k_n, k_s, d, width, rotation) for the
+        scalar bond kernels (energy, virial)."""
         sc, sp = self.scene, self.scene.springs
         lat = sc.lattice
-        u = bonds.bond_energy(
+        return (
             lat.bond_j,
             lat.bond_image,
             self.state,
@@ -244,6 +244,11 @@ class Simulation:
             lat.width,
             sc.rotation,
         )
+
+    def strain_energy(self) -> float:
+        """Bonds and contacts (the contact part as of the last force evaluation)."""
+        bonds, _, _ = _kernels()
+        u = bonds.bond_energy(*self._bond_args())
         return float(u + self.acc[6])
 
     def probe_stress(self, probes) -> np.ndarray:
@@ -252,21 +257,7 @@ class Simulation:
         lat = sc.lattice
         out = np.zeros(probes.depth.size)
         for q in range(probes.depth.size):
-            out[q] = bonds.bond_virial_xx(
-                probes.bonds[q],
-                probes.weights[q],
-                lat.bond_j,
-                lat.bond_image,
-                self.state,
-                self.x,
-                self.y,
-                self.th,
-                sp.k_n,
-                sp.k_s,
-                sp.d,
-                lat.width,
-                sc.rotation,
-            )
+            out[q] = bonds.bond_virial_xx(probes.bonds[q], probes.weights[q], *self._bond_args())
         if sc.contacts and self.counts[1] > 0:
             out += contacts.contact_virial_xx(
                 self.counts[1],
