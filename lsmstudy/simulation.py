@@ -101,6 +101,10 @@ class Simulation:
     def skin(self) -> float:
         return float(self.scene.case["numerics"]["contact_skin"]) * self.scene.springs.d
 
+    def _particle_args(self) -> tuple:
+        """(x, y, theta, v_x, v_y, omega, f_x, f_y, tau), in the kernels' order."""
+        return (self.x, self.y, self.th, self.vx, self.vy, self.om, self.fx, self.fy, self.tq)
+
     def _lattice_args(self):
         lat = self.scene.lattice
         return (
@@ -136,15 +140,7 @@ class Simulation:
                 self.ref_y,
             )
         integ.recompute_forces(
-            self.x,
-            self.y,
-            self.th,
-            self.vx,
-            self.vy,
-            self.om,
-            self.fx,
-            self.fy,
-            self.tq,
+            *self._particle_args(),
             *self._lattice_args(),
             self.counts,
             self.pair_i,
@@ -160,7 +156,8 @@ class Simulation:
             sc.contacts,
             sc.material.friction_coefficient,
             sc.friction_velocity,
-            0.5 * (sp.mass / 6.0) / sc.dt,
+            sp.mass,
+            sc.dt,
             sc.rear_impedance,
         )
         if sc.piston_idx.size:
@@ -173,15 +170,7 @@ class Simulation:
         self.pair_i, self.pair_j, self.pair_ft = integ.advance(
             n_steps,
             sc.dt,
-            self.x,
-            self.y,
-            self.th,
-            self.vx,
-            self.vy,
-            self.om,
-            self.fx,
-            self.fy,
-            self.tq,
+            *self._particle_args(),
             sc.inv_mass,
             *self._lattice_args(),
             self.is_cand,

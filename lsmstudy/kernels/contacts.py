@@ -158,6 +158,12 @@ def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
     return False
 
 
+@nb.njit(inline="always", **JIT)
+def friction_cap(mass, dt):
+    """1/2 m_eff / dt with m_eff = m / 6: the no-overshoot cap is |F_t| <= this * |v_t|."""
+    return 0.5 * (mass / 6.0) / dt
+
+
 @nb.njit(**JIT)
 def accumulate_contact_forces(
     n_pairs,

@@ -14,7 +14,13 @@ import numpy as np
 
 from . import JIT
 from .bonds import accumulate_bond_forces, bond_damping_power
-from .contacts import accumulate_contact_forces, build_pairs, friction_power, skin_exceeded
+from .contacts import (
+    accumulate_contact_forces,
+    build_pairs,
+    friction_cap,
+    friction_power,
+    skin_exceeded,
+)
 
 (
     ACC_FRACTURE,
@@ -177,7 +183,7 @@ def advance(
     """
     h = 0.5 * dt
     inertia_ratio = mass / inertia
-    ft_cap = 0.5 * (mass / 6.0) / dt
+    ft_cap = friction_cap(mass, dt)
     cutoff = l0 + skin
     n_chunks = chunk_rows.shape[0] - 1
     for _ in range(n_steps):
@@ -313,9 +319,10 @@ def advance(
 def recompute_forces(
     x, y, th, vx, vy, om, fx, fy, tq, row_start, n_rows, n_cols, chunk_rows, bond_j,
     bond_image, state, e_break, counts, pair_i, pair_j, pair_ft, rear_idx, k_n, k_s, l0,
-    width, gamma, rotation, contacts, mu, v_eps, ft_cap, rear_impedance,
+    width, gamma, rotation, contacts, mu, v_eps, mass, dt, rear_impedance,
 ):  # fmt: skip
     """Forces of the present state, without fracture (the start of a run)."""
+    ft_cap = friction_cap(mass, dt)
     fx[:] = 0.0
     fy[:] = 0.0
     tq[:] = 0.0
