@@ -23,6 +23,7 @@ class CaseError(ValueError):
 
     def __init__(self, key: str, message: str):
         self.key = key
+        self.message = message
         super().__init__(f"{key}: {message}" if key else message)
 
 
@@ -164,9 +165,6 @@ SCHEMA: dict[str, dict[str, Param]] = {
         "size": P(0.0, "float", "m", "mean Voronoi grain size (0: no grains)", low=0, length=True),
         "boundary_strength": P(
             1.0, "float", "1", "bond energy factor across a boundary", low=0, low_open=True
-        ),
-        "boundary_stiffness": P(
-            1.0, "float", "1", "spring stiffness factor across a boundary", low=0, low_open=True
         ),
     },
     "fracture": {
@@ -342,9 +340,9 @@ def check_value(dotted: str, p: Param, value: Any) -> Any:
 
 
 def _unit_hint(value: float, limit: float) -> str:
-    for factor, name in ((1e-6, "um"), (1e-3, "mm")):
-        if value * factor <= limit:
-            return f" (did you mean {value * factor:g}, i.e. {value:g} {name}?)"
+    for exp, name in ((-6, "um"), (-3, "mm")):
+        if value * 10.0**exp <= limit:
+            return f" (did you mean {value:g}e{exp}, i.e. {value:g} {name}?)"
     return ""
 
 

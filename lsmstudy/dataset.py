@@ -56,6 +56,28 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "pullback_velocity": ((), "m s-1", "free-surface velocity drop from first peak to minimum"),
     "spall_strength": ((), "Pa", "spall strength rho c_L du / 2"),
     "max_energy_error": ((), "1", "largest energy_error of the run"),
+    "damage_profile": (("depth",), "1", "broken / initial target bonds per slab, at the end"),
+    "damaged_depth": (
+        (),
+        "m",
+        "depth of the contiguous run of severely damaged slabs from the impact face",
+    ),
+    "shielded_depth": (
+        (),
+        "m",
+        "depth of the contiguous run of slabs below severe damage ending at the rear face",
+    ),
+    "measured_porosity": ((), "1", "removed / lattice sites of the target, as built"),
+    "n_voids": ((), "1", "number of voids"),
+    "void": (("void",), "1", "void number"),
+    "void_area_ratio": (("void",), "1", "current / initial area of the void's rim polygon"),
+    "void_depth": (("void",), "m", "depth of the void centre below the impact face"),
+    "void_size": (("void",), "m", "void diameter"),
+    "void_collapse_profile": (("depth",), "1", "collapsed / all voids per slab, at the end"),
+    "collapsed_void_fraction": ((), "1", "collapsed / all voids, at the end"),
+    "particle_depth": (("particle",), "m", "rest depth of each target particle"),
+    "particle_y": (("particle",), "m", "rest y of each target particle"),
+    "particle_damage": (("particle",), "1", "broken / initial bonds of each target particle"),
 }
 
 

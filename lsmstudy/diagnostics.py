@@ -74,3 +74,65 @@ def pullback(time: np.ndarray, fsv: np.ndarray, rho_cl: float) -> tuple[float, f
         return float("nan"), float("nan")
     du = float(fsv[i_peak] - rest[i_min])
     return du, rho_cl * du / 2.0
+
+
+# -- damage, voids and shielding at the end of a run (MODEL.md section 8) ------------------
+def slab_edges(n_rows: int, bin_rows: int, h: float, length: float) -> np.ndarray:
+    """Slab edges (m), falling between rows: slab s holds rows s*B .. (s+1)*B - 1."""
+    n_slabs = -(-n_rows // bin_rows)
+    edges = (np.arange(n_slabs + 1) * bin_rows - 0.5) * h
+    return np.clip(edges, 0.0, length)
+
+
+def damage_profile(bond_row, target_bond, broken, n_rows, bin_rows):
+    """Broken / initial target bonds per slab [n_slabs] (NaN in a slab with no bond).
+
+    A bond belongs to the slab of its near end's row: every slab of a uniform lattice then holds
+    the same bonds (B rows of in-row bonds and B layers of inter-row bonds), so the profile does
+    not alias.
+    """
+    n_slabs = -(-n_rows // bin_rows)
+    slab = bond_row[target_bond] // bin_rows
+    total = np.bincount(slab, minlength=n_slabs)
+    gone = np.bincount(slab, weights=broken[target_bond].astype(float), minlength=n_slabs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, gone / np.maximum(total, 1), np.nan)
+
+
+def contiguous_depths(profile, edges, severe):
+    """(damaged_depth, shielded_depth) of a damage profile, m.
+
+    damaged: the run of slabs from the impact face with damage >= severe; shielded: the run
+    of slabs ending at the rear face with damage < severe. Empty slabs (NaN) end both runs.
+    """
+    n = profile.size
+    k = 0
+    while k < n and profile[k] >= severe:
+        k += 1
+    damaged = float(edges[k] - edges[0])
+    m = n
+    while m > 0 and profile[m - 1] < severe:
+        m -= 1
+    shielded = float(edges[-1] - edges[m])
+    return damaged, shielded
+
+
+def particle_damage(n, bond_i, bond_j, target_bond, broken):
+    """Broken / initial target bonds of each particle [n] (NaN where it had none)."""
+    initial = np.bincount(bond_i[target_bond], minlength=n) + np.bincount(
+        bond_j[target_bond], minlength=n
+    )
+    b = target_bond & broken
+    gone = np.bincount(bond_i[b], minlength=n) + np.bincount(bond_j[b], minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(initial > 0, gone / np.maximum(initial, 1), np.nan)
+
+
+def void_collapse_profile(void_depth, collapsed, edges):
+    """Collapsed fraction of the voids whose centre lies in each slab (NaN with none)."""
+    n_slabs = edges.size - 1
+    slab = np.clip(np.searchsorted(edges, void_depth, side="right") - 1, 0, n_slabs - 1)
+    total = np.bincount(slab, minlength=n_slabs)
+    hit = np.bincount(slab, weights=collapsed.astype(float), minlength=n_slabs)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, hit / np.maximum(total, 1), np.nan)

@@ -15,6 +15,7 @@ import numpy as np
 from .case import AUTO, CaseError
 from .lattice import ROW_SPACING, Lattice, coordination, row_chunks, triangular_lattice
 from .materials import Material, Springs, resolve_material, springs
+from .microstructure import Voids, grain_ids, place_voids, streams, weibull_factors
 from .stability import max_time_step_factor
 
 
@@ -54,6 +55,7 @@ class Scene:
     gamma: float
     friction_velocity: float
     rear_impedance: float
+    microstructure: Microstructure | None = None
     extra: dict = field(default_factory=dict)
 
     @property
@@ -69,18 +71,92 @@ def _is_uniform_in_y(case: dict) -> bool:
     )
 
 
-def build_scene(case: dict) -> Scene:
-    """Build the initial state of a resolved case (see ``lsmstudy.case.resolve_case``)."""
+def geometry(case: dict):
+    """(material, springs, target rows, columns, flyer rows) of a resolved case."""
     mat = resolve_material(
         {k: v for k, v in case["material"].items() if v is not None and k != "plane"}
     )
     spr = springs(mat, case["sample"]["particle_diameter"], case["material"]["plane"])
-    d = spr.d
-    h = ROW_SPACING * d
+    h = ROW_SPACING * spr.d
     s, drv = case["sample"], case["drive"]
     n_rows = max(4, round(s["length"] / h) + 1)
-    n_cols = max(3, round(s["width"] / d))
+    n_cols = max(3, round(s["width"] / spr.d))
     n_flyer = max(2, round(drv["thickness"] / h)) if drv["kind"] == "flyer" else 0
+    return mat, spr, n_rows, n_cols, n_flyer
+
+
+def switches(case: dict) -> tuple[bool, bool]:
+    """(rotation, contacts) as the case asks, ``auto`` resolved."""
+    num, crit = case["numerics"], case["fracture"]["criterion"]
+    rotation = num["rotation"]
+    if rotation == AUTO:
+        rotation = not (_is_uniform_in_y(case) and crit == "none")
+    contacts = num["contacts"]
+    if contacts == AUTO:
+        contacts = (
+            case["drive"]["kind"] == "flyer" or crit != "none" or case["voids"]["porosity"] > 0
+        )
+    return bool(rotation), bool(contacts)
+
+
+def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length: float):
+    """(dt, C_max, end_time, output_interval); refuses an unstable time step."""
+    num = case["numerics"]
+    c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
+    c = num["time_step_factor"]
+    if c > c_max:
+        raise TimeStepError(
+            "numerics.time_step_factor",
+            f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
+            f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
+            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
+        )
+    dt = c * spr.d / spr.c_l
+    end_time = num["end_time"]
+    if end_time == AUTO:
+        # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
+        # piston: arrival plus as long again
+        end_time = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
+    out_dt = case["outputs"]["output_interval"]
+    if out_dt == AUTO:
+        out_dt = end_time / 400
+    return dt, c_max, float(end_time), float(max(out_dt, dt))
+
+
+def describe(case: dict, check_voids: bool = True) -> dict:
+    """Size and cost of a resolved case without building it: sites, particles, steps.
+
+    Raises what building would (an unstable time step; with ``check_voids``, an unreachable
+    porosity, found by placing the voids).
+    """
+    mat, spr, n_rows, n_cols, n_flyer = geometry(case)
+    h = ROW_SPACING * spr.d
+    rotation, contacts = switches(case)
+    dt, _, end_time, _ = clock(case, spr, rotation, (n_rows - 1) * h, n_flyer * h)
+    n_sites = (n_rows + n_flyer) * n_cols
+    removed = 0
+    v = case["voids"]
+    if check_voids and v["porosity"] > 0:
+        rng = streams(case["seed"])[0]
+        voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, spr.d, rng)
+        removed = int(np.count_nonzero(voids.removed))
+    return {
+        "n_sites": n_sites,
+        "n_particles": n_sites - removed,
+        "n_steps": math.ceil(end_time / dt - 1e-9),
+        "time_step": dt,
+        "end_time": end_time,
+        "rotation": rotation,
+        "contacts": contacts,
+    }
+
+
+def build_scene(case: dict) -> Scene:
+    """Build the initial state of a resolved case (see ``lsmstudy.case.resolve_case``)."""
+    mat, spr, n_rows, n_cols, n_flyer = geometry(case)
+    d = spr.d
+    h = ROW_SPACING * d
+    drv = case["drive"]
     lat = triangular_lattice(-n_flyer, n_flyer + n_rows, n_cols, d, periodic=True)
     n = lat.n_particles
     bond_state = lat.bond_exists.astype(np.uint8)
@@ -97,7 +173,13 @@ def build_scene(case: dict) -> Scene:
         v0[piston_idx, 0] = drv["velocity"]
         inv_mass[piston_idx] = 0.0
     rear_idx = np.flatnonzero(lat.row == n_rows - 1)
-    return assemble_scene(
+    micro = build_microstructure(case, n_rows, n_cols, d, n_flyer * n_cols, lat)
+    if micro.voids is not None:
+        # no bond reaches into a void
+        present = micro.present
+        i = np.tile(np.arange(n), 3)
+        bond_state[~(present[i] & present[lat.bond_j])] = 0
+    scene = assemble_scene(
         case,
         bond_state,
         mat,
@@ -111,7 +193,53 @@ def build_scene(case: dict) -> Scene:
         n_rows,
         (n_rows - 1) * h,
         n_flyer * h,
+        present=micro.present,
+        bond_factor=micro.bond_factor,
     )
+    scene.microstructure = micro
+    return scene
+
+
+@dataclass
+class Microstructure:
+    """What the seed drew: voids (or None), grain of each site (or None), bond factors."""
+
+    first_target: int  # lattice index of target site 0
+    present: np.ndarray  # [n] bool
+    bond_factor: np.ndarray | None  # [3n] factor on E_b (grain boundaries, Weibull)
+    voids: Voids | None = None
+    grain: np.ndarray | None = None  # [n] int32, -1 in the flyer
+    boundary_bonds: int = 0
+
+
+def build_microstructure(case, n_rows, n_cols, d, first_target, lat) -> Microstructure:
+    """Voids, grains and disorder of the target, from the case's seed."""
+    n = lat.n_particles
+    rng_voids, rng_grains, rng_weibull = streams(case["seed"])
+    present = np.ones(n, bool)
+    factor = None
+    voids = grain = None
+    n_boundary = 0
+    v = case["voids"]
+    if v["porosity"] > 0:
+        voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, d, rng_voids)
+        present[first_target:] = ~voids.removed
+    i = np.tile(np.arange(n), 3)
+    j = lat.bond_j.astype(np.int64)
+    in_target = (i >= first_target) & (j >= first_target)
+    g = case["grains"]
+    if g["size"] > 0:
+        grain = np.full(n, -1, np.int32)
+        grain[first_target:] = grain_ids(g["size"], n_rows, n_cols, d, rng_grains)
+        boundary = in_target & lat.bond_exists & (grain[i] != grain[j])
+        n_boundary = int(np.count_nonzero(boundary & present[i] & present[j]))
+        factor = np.ones(lat.n_slots)
+        factor[boundary] = g["boundary_strength"]
+    m = case["fracture"]["weibull_modulus"]
+    if m > 0:
+        factor = np.ones(lat.n_slots) if factor is None else factor
+        factor[in_target] *= weibull_factors(m, int(np.count_nonzero(in_target)), rng_weibull)
+    return Microstructure(first_target, present, factor, voids, grain, n_boundary)
 
 
 def assemble_scene(
@@ -129,6 +257,7 @@ def assemble_scene(
     length: float,
     flyer_length: float,
     present: np.ndarray | None = None,
+    bond_factor: np.ndarray | None = None,
 ) -> Scene:
     """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
 
@@ -146,37 +275,16 @@ def assemble_scene(
     else:
         e_b = math.inf
     bond_energy_limit = np.full(lat.n_slots, e_b)
+    if bond_factor is not None and math.isfinite(e_b):
+        bond_energy_limit *= bond_factor
     bond_state = np.asarray(bond_state, np.uint8).copy()
     present = np.ones(n, bool) if present is None else present
     inv_mass = np.where(present, inv_mass, 0.0)
     is_target = is_target & present
 
-    rotation = num["rotation"]
-    if rotation == AUTO:
-        rotation = not (_is_uniform_in_y(case) and crit == "none")
-    contacts = num["contacts"]
-    if contacts == AUTO:
-        contacts = drv["kind"] == "flyer" or crit != "none" or case["voids"]["porosity"] > 0
-
-    c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
+    rotation, contacts = switches(case)
+    dt, c_max, end_time, out_dt = clock(case, spr, rotation, length, flyer_length)
     c = num["time_step_factor"]
-    if c > c_max:
-        raise TimeStepError(
-            "numerics.time_step_factor",
-            f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
-            f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
-            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
-        )
-    dt = c * d / spr.c_l
-    end_time = num["end_time"]
-    if end_time == AUTO:
-        # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
-        # piston: arrival plus as long again
-        end_time = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
-    out_dt = case["outputs"]["output_interval"]
-    if out_dt == AUTO:
-        out_dt = end_time / 400
-    out_dt = max(out_dt, dt)
     v_eps = num["friction_velocity"]
     if v_eps == AUTO:
         v_eps = 0.05 * drv["velocity"]

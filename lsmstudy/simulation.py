@@ -16,7 +16,19 @@ import numpy as np
 
 from . import __version__
 from .case import resolve_case
-from .diagnostics import free_surface_velocity, make_probes, probe_velocity, pullback
+from .diagnostics import (
+    contiguous_depths,
+    damage_profile,
+    free_surface_velocity,
+    make_probes,
+    particle_damage,
+    probe_velocity,
+    pullback,
+    slab_edges,
+    void_collapse_profile,
+)
+from .lattice import ROW_SPACING
+from .microstructure import polygon_areas
 from .scene import Scene, build_scene
 
 
@@ -51,6 +63,9 @@ def warm_up() -> float:
     }
     Simulation(build_scene(resolve_case(tiny))).run()
     _COMPILE_TIME.append(_time.perf_counter() - t0)
+    from .numba_cache import mark_warm
+
+    mark_warm()
     return _COMPILE_TIME[0]
 
 
@@ -357,6 +372,7 @@ class Simulation:
             data["probe_velocity"] = np.array(pv).T
             data["probe_stress"] = np.array(ps).T
             coords["probe"] = probes.depth
+        self._final_diagnostics(data, coords)
         du, sigma = pullback(
             coords["time"], data["free_surface_velocity"], sc.material.density * sc.springs.c_l
         )
@@ -367,7 +383,7 @@ class Simulation:
                 "wall_time": wall,
                 "loop_time": loop_time,
                 "compile_time": _COMPILE_TIME[0] if _COMPILE_TIME else float("nan"),
-                "n_particles": sc.n_particles,
+                "n_particles": int(np.count_nonzero(sc.present)),
                 "n_bonds": self.n_bonds0,
                 "n_steps": steps_done,
                 "particle_steps_per_second": sc.n_particles * steps_done / max(loop_time, 1e-12),
@@ -384,6 +400,54 @@ class Simulation:
             }
         )
         return {"data": data, "coords": coords}
+
+    def _final_diagnostics(self, data: dict, coords: dict) -> None:
+        """Damage profile, shielding, void collapse and the damage map, at the end."""
+        sc = self.scene
+        lat = sc.lattice
+        out = sc.case["outputs"]
+        h = ROW_SPACING * lat.d
+        first = -lat.row_start * lat.n_cols  # lattice index of target site 0
+        broken = self.state != 1
+        bond_row = np.tile(lat.row, 3)
+        edges = slab_edges(sc.n_target_rows, out["bin_rows"], h, sc.length)
+        profile = damage_profile(
+            np.where(self.target_bond, bond_row, 0),
+            self.target_bond,
+            broken,
+            sc.n_target_rows,
+            out["bin_rows"],
+        )
+        coords["depth"] = 0.5 * (edges[:-1] + edges[1:])
+        data["damage_profile"] = profile
+        damaged, shielded = contiguous_depths(profile, edges, out["severe_damage"])
+        data["damaged_depth"] = damaged
+        data["shielded_depth"] = shielded
+        pd = particle_damage(lat.n_particles, lat.bond_i, lat.bond_j, self.target_bond, broken)
+        keep = np.flatnonzero(sc.is_target)
+        data["particle_depth"] = lat.x[keep].astype(np.float32)
+        data["particle_y"] = lat.y[keep].astype(np.float32)
+        data["particle_damage"] = pd[keep].astype(np.float32)
+        micro = sc.microstructure
+        voids = micro.voids if micro is not None else None
+        data["measured_porosity"] = voids.porosity if voids is not None else 0.0
+        n_voids = voids.n_voids if voids is not None else 0
+        data["n_voids"] = n_voids
+        if n_voids:
+            rim = voids.rim + first
+            a0 = polygon_areas(lat.x, lat.y, rim, voids.rim_start, lat.width)
+            a = polygon_areas(self.x, self.y, rim, voids.rim_start, lat.width)
+            ratio = a / a0
+            collapsed = ratio < out["collapse_ratio"]
+            coords["void"] = np.arange(n_voids)
+            data["void_area_ratio"] = ratio
+            data["void_depth"] = voids.centre_x
+            data["void_size"] = voids.diameter
+            data["void_collapse_profile"] = void_collapse_profile(voids.centre_x, collapsed, edges)
+            data["collapsed_void_fraction"] = float(np.mean(collapsed))
+        else:
+            data["void_collapse_profile"] = np.full(profile.size, np.nan)
+            data["collapsed_void_fraction"] = float("nan")
 
     def check_validity(self, energy_error: float, tolerance: float) -> None:
         """Stop with a ModelValidityError where the numbers no longer mean anything."""

@@ -1,4 +1,4 @@
-"""Numba kernels. This package imports nothing from the rest of lsmstudy.
+"""Numba kernels. This package imports nothing from the rest of lsmstudy but its cache path.
 
 The jit flags live here, in one place. Of ``fastmath`` only ``contract`` is on (fused
 multiply-add): it is deterministic for a given machine and keeps round-off invariants; the
@@ -12,26 +12,15 @@ file that holds a cached function, not of the kernels it calls in other files, s
 content-named folder cannot. ``LSMSTUDY_NUMBA_CACHE=0`` turns the cache off.
 """
 
-import hashlib
 import os
-from pathlib import Path
 
 import numba
 
+from ..numba_cache import cache_dir, enabled
 
-def _cache_dir() -> str:
-    here = Path(__file__).parent
-    digest = hashlib.sha256(numba.__version__.encode())
-    for path in sorted(here.glob("*.py")):
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    return str(base / "lsmstudy" / "numba" / digest.hexdigest()[:16])
-
-
-CACHE = os.environ.get("LSMSTUDY_NUMBA_CACHE", "1") != "0"
+CACHE = enabled()
 if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
-    numba.config.CACHE_DIR = _cache_dir()
+    numba.config.CACHE_DIR = str(cache_dir())
 
 JIT = {
     "nogil": True,

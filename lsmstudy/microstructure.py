@@ -1,0 +1,241 @@
+"""Microstructure of the target (MODEL.md sections 4 and 6): voids, grains, bond disorder.
+
+Everything is drawn from the case's seed, each feature from its own stream
+(``numpy.random.SeedSequence(seed).spawn``), so switching grains on does not move the voids.
+All three act on the target only; the flyer is a dense plate of the same material.
+
+Voids are placed on the target's sites (rows 0 .. n_rows-1 of an ``n_rows x n_cols`` grid,
+periodic in y) by random sequential addition: a candidate circle removes the sites whose centres
+fall inside it; it is accepted when none of those sites is a face row, already removed, or a
+lattice neighbour of a removed site, so that at least one intact particle lies between two voids
+and between a void and a face. Placement stops when the removed fraction is within half a void
+of the target porosity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import CaseError
+from .lattice import ROW_SPACING
+
+# consecutive rejected candidates after which a porosity counts as unreachable
+MAX_REJECTIONS = 20000
+
+
+@dataclass
+class Voids:
+    """The voids of a target, indexed by *target site* (row * n_cols + col, rows from 0).
+
+    centre_x, centre_y, diameter: per void (m); removed: [n_sites] bool; owner: [n_sites] int32
+    (void number, -1 where present); rim: rim sites of all voids, void by void, each void's in
+    order of rest angle around its centre; rim_start: offsets into ``rim`` [n_voids + 1];
+    porosity: removed / all sites, exactly.
+    """
+
+    centre_x: np.ndarray
+    centre_y: np.ndarray
+    diameter: np.ndarray
+    removed: np.ndarray
+    owner: np.ndarray
+    rim: np.ndarray
+    rim_start: np.ndarray
+    porosity: float
+
+    @property
+    def n_voids(self) -> int:
+        return self.centre_x.size
+
+
+def streams(seed: int):
+    """Independent generators for voids, grains and bond disorder."""
+    return [np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(3)]
+
+
+def _neighbour_cols(r: int, c: np.ndarray, n_cols: int):
+    """Lattice neighbours of sites (r, c): [(row, cols)], periodic in columns."""
+    cc = (c + 1, c) if r & 1 else (c, c - 1)
+    return [
+        (r, (c - 1) % n_cols),
+        (r, (c + 1) % n_cols),
+        (r - 1, cc[0] % n_cols),
+        (r - 1, cc[1] % n_cols),
+        (r + 1, cc[0] % n_cols),
+        (r + 1, cc[1] % n_cols),
+    ]
+
+
+def circle_sites(xc, yc, diameter, n_rows, n_cols, d):
+    """Target sites whose centres lie inside a circle, wrapping in y: (rows, cols) arrays."""
+    h = ROW_SPACING * d
+    r2 = (0.5 * diameter) ** 2
+    r_lo = max(0, math.ceil((xc - 0.5 * diameter) / h))
+    r_hi = min(n_rows - 1, math.floor((xc + 0.5 * diameter) / h))
+    rows, cols = [], []
+    for r in range(r_lo, r_hi + 1):
+        dx2 = (r * h - xc) ** 2
+        if dx2 >= r2:
+            continue
+        half = math.sqrt(r2 - dx2)
+        shift = 0.5 * (r & 1)
+        c_lo = math.ceil((yc - half) / d - shift)
+        c_hi = math.floor((yc + half) / d - shift)
+        c = np.arange(c_lo, c_hi + 1)
+        # strict inside: the boundary itself stays
+        dy = (c + shift) * d - yc
+        c = c[dx2 + dy * dy < r2]
+        rows.append(np.full(c.size, r))
+        cols.append(c % n_cols)
+    if not rows:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return np.concatenate(rows), np.concatenate(cols)
+
+
+def place_voids(
+    porosity: float,
+    diameter: float,
+    spread: float,
+    n_rows: int,
+    n_cols: int,
+    d: float,
+    rng: np.random.Generator,
+) -> Voids:
+    """Random sequential addition of voids to the target porosity (within half a void)."""
+    h = ROW_SPACING * d
+    length, width = (n_rows - 1) * h, n_cols * d
+    n_sites = n_rows * n_cols
+    owner = np.full((n_rows, n_cols), -1, np.int32)
+    blocked = np.zeros((n_rows, n_cols), bool)
+    blocked[0, :] = blocked[-1, :] = True
+    mean_sites = math.pi * diameter**2 / 4 / (ROW_SPACING * d * d)
+    goal = porosity * n_sites
+    stop_at = goal - 0.5 * mean_sites
+    cx, cy, dia = [], [], []
+    removed = 0
+    rejections = 0
+    while porosity > 0 and removed < stop_at:
+        if spread > 0:
+            dv = diameter * math.exp(spread * rng.standard_normal() - 0.5 * spread**2)
+        else:
+            dv = diameter
+        xc = rng.uniform(0.5 * dv, length - 0.5 * dv) if length > dv else 0.5 * length
+        yc = rng.uniform(0.0, width)
+        rows, cols = circle_sites(xc, yc, dv, n_rows, n_cols, d)
+        ok = (
+            rows.size > 0
+            and dv + 2 * d <= width
+            and not blocked[rows, cols].any()
+            and removed + rows.size <= goal + 0.5 * mean_sites
+        )
+        if not ok:
+            rejections += 1
+            if rejections > MAX_REJECTIONS:
+                raise CaseError(
+                    "voids.porosity",
+                    f"{porosity:g} cannot be reached with voids of {diameter:g} m in this "
+                    f"sample: random sequential addition stopped at {removed / n_sites:.3f} "
+                    f"after {MAX_REJECTIONS} rejected placements in a row (every void keeps one "
+                    "intact particle ring to its neighbours and the faces). Lower the porosity "
+                    "or use larger voids.",
+                )
+            continue
+        rejections = 0
+        v = len(cx)
+        owner[rows, cols] = v
+        blocked[rows, cols] = True
+        for r in np.unique(rows):
+            cr = cols[rows == r]
+            for rr, cc in _neighbour_cols(int(r), cr, n_cols):
+                if 0 <= rr < n_rows:
+                    blocked[rr, cc] = True
+        removed += rows.size
+        cx.append(xc)
+        cy.append(yc)
+        dia.append(dv)
+    owner = owner.ravel()
+    rim, rim_start = _rims(owner, np.array(cx), np.array(cy), n_rows, n_cols, d)
+    return Voids(
+        centre_x=np.array(cx),
+        centre_y=np.array(cy),
+        diameter=np.array(dia),
+        removed=owner >= 0,
+        owner=owner,
+        rim=rim,
+        rim_start=rim_start,
+        porosity=float(np.count_nonzero(owner >= 0) / n_sites),
+    )
+
+
+def _rims(owner, cx, cy, n_rows, n_cols, d):
+    """Present sites bonded to each void's removed sites, ordered by rest angle."""
+    h = ROW_SPACING * d
+    width = n_cols * d
+    rims, starts = [], [0]
+    grid = owner.reshape(n_rows, n_cols)
+    for v in range(cx.size):
+        sites = np.flatnonzero(owner == v)
+        rows, cols = sites // n_cols, sites % n_cols
+        found = set()
+        for r in np.unique(rows):
+            for rr, cc in _neighbour_cols(int(r), cols[rows == r], n_cols):
+                if 0 <= rr < n_rows:
+                    for c in cc[grid[rr, cc] < 0]:
+                        found.add(rr * n_cols + int(c))
+        rim = np.array(sorted(found), np.int64)
+        rr, cc = rim // n_cols, rim % n_cols
+        dx = rr * h - cx[v]
+        dy = (cc + 0.5 * (rr & 1)) * d - cy[v]
+        dy -= width * np.round(dy / width)
+        rim = rim[np.argsort(np.arctan2(dy, dx), kind="stable")]
+        rims.append(rim)
+        starts.append(starts[-1] + rim.size)
+    rim = np.concatenate(rims) if rims else np.zeros(0, np.int64)
+    return rim, np.array(starts, np.int64)
+
+
+def polygon_areas(x, y, rim, rim_start, width) -> np.ndarray:
+    """Shoelace area of each rim polygon, y unwrapped across the period."""
+    out = np.zeros(rim_start.size - 1)
+    for v in range(out.size):
+        idx = rim[rim_start[v] : rim_start[v + 1]]
+        if idx.size < 3:
+            out[v] = np.nan
+            continue
+        px, py = x[idx], y[idx]
+        if width > 0:
+            dy = py - py[0]
+            py = py[0] + dy - width * np.round(dy / width)
+        out[v] = 0.5 * abs(np.dot(px, np.roll(py, -1)) - np.dot(py, np.roll(px, -1)))
+    return out
+
+
+def grain_ids(
+    size: float, n_rows: int, n_cols: int, d: float, rng: np.random.Generator
+) -> np.ndarray:
+    """Voronoi grain of each target site [n_sites]: nearest of area / size^2 uniform seeds."""
+    h = ROW_SPACING * d
+    length, width = max((n_rows - 1) * h, h), n_cols * d
+    n_grains = max(1, round(length * width / size**2))
+    sx = rng.uniform(0.0, length, n_grains)
+    sy = rng.uniform(0.0, width, n_grains)
+    r = np.repeat(np.arange(n_rows), n_cols)
+    c = np.tile(np.arange(n_cols), n_rows)
+    x = r * h
+    y = (c + 0.5 * (r & 1)) * d
+    out = np.empty(x.size, np.int32)
+    chunk = max(1, 2_000_000 // n_grains)
+    for s in range(0, x.size, chunk):
+        dx = x[s : s + chunk, None] - sx[None, :]
+        dy = y[s : s + chunk, None] - sy[None, :]
+        dy -= width * np.round(dy / width)
+        out[s : s + chunk] = np.argmin(dx * dx + dy * dy, axis=1)
+    return out
+
+
+def weibull_factors(modulus: float, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Weibull factors of modulus m with mean 1: (-ln U)^(1/m) / Gamma(1 + 1/m)."""
+    u = rng.random(n)
+    return (-np.log1p(-u)) ** (1.0 / modulus) / math.gamma(1.0 + 1.0 / modulus)

@@ -1,0 +1,39 @@
+"""Where the numba kernels' on-disk cache lives, found without importing numba.
+
+The folder is named by a hash of the kernels' source and the numba version (see
+``lsmstudy.kernels``). A ``.warm`` file in it says that a warm-up compiled every kernel into
+it, so that a study's client can skip its own warm-up (1 to 2 s) when workers will only load.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from importlib.metadata import version
+from pathlib import Path
+
+KERNELS = Path(__file__).parent / "kernels"
+
+
+def cache_dir() -> Path:
+    digest = hashlib.sha256(version("numba").encode())
+    for path in sorted(KERNELS.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    return base / "lsmstudy" / "numba" / digest.hexdigest()[:16]
+
+
+def enabled() -> bool:
+    return os.environ.get("LSMSTUDY_NUMBA_CACHE", "1") != "0"
+
+
+def is_warm() -> bool:
+    return enabled() and (cache_dir() / ".warm").exists()
+
+
+def mark_warm() -> None:
+    if enabled():
+        d = cache_dir()
+        d.mkdir(parents=True, exist_ok=True)
+        (d / ".warm").touch()

@@ -1,0 +1,158 @@
+"""The bond-breaking criterion (MODEL.md section 4) and friction (section 5)."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import ALUMINA, D, custom_simulation
+
+from lsmstudy.kernels.bonds import accumulate_bond_forces
+from lsmstudy.lattice import row_chunks, triangular_lattice
+
+
+def break_bonds(lat, x, y, th, spr, e_break, state=None):
+    """One fracturing force evaluation; returns (state after, fracture energy booked)."""
+    n = x.size
+    chunks = row_chunks(lat.n_rows)
+    state = lat.bond_exists.astype(np.uint8) if state is None else state.copy()
+    frac = np.zeros(chunks.size - 1)
+    accumulate_bond_forces(
+        lat.row_start,
+        lat.n_rows,
+        lat.n_cols,
+        chunks,
+        lat.bond_j,
+        lat.bond_image,
+        state,
+        np.broadcast_to(np.asarray(e_break, float), (lat.n_slots,)).copy(),
+        x,
+        y,
+        th,
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        np.zeros(n),
+        spr.k_n,
+        spr.k_s,
+        spr.d,
+        lat.width,
+        0.0,
+        True,
+        True,
+        frac,
+        np.zeros(chunks.size - 1, np.int64),
+    )
+    return state, float(frac.sum())
+
+
+def griffith(spr):
+    return ALUMINA.fracture_energy * spr.d / 2
+
+
+def test_uniaxial_strain_breaks_the_oblique_bonds_between_095_and_105_eps_star(
+    alumina_springs,
+):
+    """Uniaxial compression along x: the +-30 deg bonds fail in shear at eps*, none below."""
+    s = alumina_springs
+    e_b = griffith(s)
+    eps_star = math.sqrt(2 * e_b / s.k_s) / (0.433 * D)
+    assert eps_star == pytest.approx(0.0207, rel=0.01)  # MODEL.md section 4, alumina, 10 um
+    lat = triangular_lattice(0, 12, 8, D)
+    oblique = lat.bond_exists & (np.repeat([0, 1, 1], lat.n_particles) == 1)
+    along_y = lat.bond_exists & ~oblique
+    th = np.zeros(lat.n_particles)
+    state, frac = break_bonds(lat, lat.x * (1 - 0.95 * eps_star), lat.y, th, s, e_b)
+    assert np.all(state[lat.bond_exists] == 1) and frac == 0.0
+    state, frac = break_bonds(lat, lat.x * (1 - 1.05 * eps_star), lat.y, th, s, e_b)
+    assert np.all(state[oblique] == 2)  # every +-30 deg bond broke, in this very call
+    assert np.all(state[along_y] == 1)  # the 90 deg bonds carry no strain
+    # what was booked is the shear energy of the broken bonds (normal part compressed):
+    # delta_s = d psi with psi the exact finite-strain turn of the bond
+    eps = 1.05 * eps_star
+    ds = D * (math.atan2(0.5, math.sqrt(3) / 2 * (1 - eps)) - math.pi / 6)
+    assert ds == pytest.approx(eps * D * 0.433, rel=0.04)  # the small-strain estimate
+    assert frac == pytest.approx(np.count_nonzero(oblique) * 0.5 * s.k_s * ds**2, rel=1e-9)
+
+
+def one_bond(spr):
+    """Two sites joined by one +90 deg bond (slot 0 of site 0), nothing else intact."""
+    lat = triangular_lattice(0, 2, 3, D, periodic=False)
+    state = np.zeros(lat.n_slots, np.uint8)
+    state[0] = 1
+    assert lat.bond_j[0] == 1
+    return lat, state
+
+
+@pytest.mark.parametrize("mode", ["tension", "shear"])
+def test_a_single_bond_breaks_exactly_at_its_energy(alumina_springs, mode):
+    s = alumina_springs
+    e_b = griffith(s)
+    lat, state = one_bond(s)
+
+    def load(f):
+        x, y, th = lat.x.copy(), lat.y.copy(), np.zeros(lat.n_particles)
+        if mode == "tension":  # along the bond (+y): 1/2 k_n dn^2
+            y[1] += f * math.sqrt(2 * e_b / s.k_n)
+        else:  # both disks turned, centres fixed: delta_s = -d theta, 1/2 k_s delta_s^2
+            th[:2] = f * math.sqrt(2 * e_b / s.k_s) / D
+        return break_bonds(lat, x, y, th, s, e_b, state)
+
+    after, frac = load(1 - 1e-7)
+    assert after[0] == 1 and frac == 0.0
+    after, frac = load(1 + 1e-7)
+    assert after[0] == 2
+    assert frac == pytest.approx(e_b, rel=1e-6)
+
+
+def test_a_single_bond_never_breaks_in_compression(alumina_springs):
+    s = alumina_springs
+    e_b = griffith(s)
+    lat, state = one_bond(s)
+    y = lat.y.copy()
+    y[1] -= 3 * math.sqrt(2 * e_b / s.k_n)  # 9 E_b of compressive normal energy
+    after, frac = break_bonds(lat, lat.x, y, np.zeros(lat.n_particles), s, e_b, state)
+    assert after[0] == 1 and frac == 0.0
+
+
+def grazing_pair(mu, v=40.0):
+    """Two free disks meeting off-centre, so that the contact slides."""
+    lat = triangular_lattice(0, 2, 1, D, periodic=False)
+    lat.x[:] = [0.0, 1.02 * D]
+    lat.y[:] = [0.0, 0.5 * D]
+    vel = np.array([[v, 0.0], [-v, 0.0]])
+    case = {"material": {"preset": "alumina", "friction_coefficient": mu}}
+    sim = custom_simulation(
+        lat, vel, case=case, contacts=True, bond_state=np.zeros(lat.n_slots, np.uint8)
+    )
+    sim.scene.friction_velocity = 0.5
+    return sim
+
+
+def total_kinetic(sim):
+    return sim.kinetic_energy()
+
+
+def test_friction_never_adds_energy_and_books_what_it_takes():
+    free = grazing_pair(0.0)
+    rub = grazing_pair(0.3)
+    e0 = total_kinetic(rub)
+    for sim in (free, rub):
+        sim.recompute_forces()
+    history = []
+    for _ in range(80):
+        for sim in (free, rub):
+            sim.advance(10)
+        history.append(rub.acc[1])
+        k_rub = total_kinetic(rub) + rub.strain_energy()
+        assert k_rub <= e0 * (1 + 1e-9)  # never above the initial energy
+    history = np.array(history)
+    assert np.all(np.diff(history) >= 0) and history[-1] > 0  # dissipation only grows
+    d_free = free.x[1] - free.x[0]
+    assert math.hypot(d_free, free.y[1] - free.y[0]) > D  # both apart again
+    assert math.hypot(rub.x[1] - rub.x[0], rub.y[1] - rub.y[0]) > D
+    k_free, k_rub = total_kinetic(free), total_kinetic(rub)
+    assert k_free == pytest.approx(e0, rel=1e-3)  # frictionless: elastic
+    assert k_rub < 0.999 * e0  # friction took energy...
+    assert e0 - k_rub == pytest.approx(rub.acc[1], rel=1e-2)  # ...and booked what it took
+    assert np.abs(rub.om).max() > 0  # and set the disks turning
