@@ -15,7 +15,8 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/lsmstudy case studies/demo-case.toml --output results/demo/demo-case.nc
+	$(BIN)/lsmstudy run studies/quick.toml
+	$(BIN)/lsmstudy report studies/quick.toml
 
 test: $(STAMP)
 	$(BIN)/ruff check lsmstudy tests benchmarks

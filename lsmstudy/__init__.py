@@ -6,7 +6,7 @@ Heavy modules (numba, xarray, dask) load only when used, so the CLI starts fast.
 __version__ = "0.1.0"
 MODEL_VERSION = "1"
 
-__all__ = ["simulate", "__version__", "MODEL_VERSION"]
+__all__ = ["simulate", "open_study", "__version__", "MODEL_VERSION"]
 
 
 def simulate(case, threads=None, progress=None):
@@ -14,3 +14,10 @@ def simulate(case, threads=None, progress=None):
     from .simulation import simulate as _simulate
 
     return _simulate(case, threads=threads, progress=progress)
+
+
+def open_study(path, grid=True):
+    """A study's results (study file or study.nc) as an N-D grid over its swept parameters."""
+    from .combine import open_study as _open
+
+    return _open(path, grid=grid)

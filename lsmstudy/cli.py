@@ -77,6 +77,183 @@ def case_command(
     typer.echo(f"wrote {output}")
 
 
+def _load(study_file: Path, check: bool = True):
+    """The study, checked (every case resolved and, with ``check``, buildable)."""
+    from .case import CaseError
+    from .study import StudyError, load_study
+
+    try:
+        study = load_study(study_file)
+        sizes = {}
+        if check:
+            from .scene import describe
+
+            for c in study.cases:
+                try:
+                    sizes[c.id] = describe(c.case)
+                except CaseError as exc:
+                    at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
+                    raise StudyError(
+                        study_file, exc.key, f"{exc.message} (in the case {at})"
+                    ) from None
+    except StudyError as exc:
+        _fail(str(exc))
+    return study, sizes
+
+
+# the cost estimate of `plan`: particle-steps per second of one core with fracture and contacts
+# on (benchmarks/README.md: about 11 M elastic, 1.1x that with fracture and contacts)
+PLAN_RATE = 10e6
+
+
+@app.command("plan")
+def plan_command(
+    study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+) -> None:
+    """List a study's cases, their size and estimated cost, without running anything."""
+    study, sizes = _load(study_file)
+    keys = study.swept_keys
+    from .runner import case_states
+
+    states = case_states(study)
+    head = ["case", *keys, "particles", "steps", "est. core-s", "state"]
+    rows = []
+    total = 0.0
+    for c in study.cases:
+        sz = sizes[c.id]
+        cost = sz["n_sites"] * sz["n_steps"] / PLAN_RATE
+        total += cost if states[c.id] != "done" else 0.0
+        rows.append(
+            [c.id, *[f"{c.swept[k]:g}" if isinstance(c.swept[k], float) else str(c.swept[k])
+                     for k in keys],
+             str(sz["n_particles"]), str(sz["n_steps"]), f"{cost:.1f}", states[c.id]]
+        )  # fmt: skip
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    typer.echo("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
+    for r in rows:
+        typer.echo("  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)))
+    import os
+
+    cores = os.cpu_count() or 1
+    typer.echo(
+        f"{len(study.cases)} cases; still to run: about {total:.0f} core-seconds "
+        f"(~{total / cores:.0f} s on {cores} cores, at {PLAN_RATE / 1e6:.0f} M particle-steps/s "
+        "per core, plus about 1 s per case and 5 s to start the cluster)"
+    )
+    typer.echo(f"results go to {study.cases_dir}/ and {study.output / 'study.nc'}")
+
+
+@app.command("run")
+def run_command(
+    study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+    workers: Annotated[
+        int, typer.Option(help="local worker processes (0: one per core, at most one per case)")
+    ] = 0,
+    scheduler: Annotated[
+        str | None, typer.Option(help="address of a running dask scheduler, tcp://HOST:PORT")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="rerun cases that are already done")] = False,
+    fail_fast: Annotated[bool, typer.Option(help="stop at the first failed case")] = False,
+    threads: Annotated[
+        int, typer.Option(help="numba threads per case (0: the cores left per worker)")
+    ] = 0,
+) -> None:
+    """Run a study's cases (what is not done yet) and write study.nc."""
+    from .runner import StudyBusy, run_study
+
+    study, _ = _load(study_file)
+    try:
+        summary = run_study(
+            study,
+            workers=workers or None,
+            scheduler=scheduler,
+            force=force,
+            fail_fast=fail_fast,
+            threads=threads or None,
+            echo=typer.echo,
+        )
+    except StudyBusy as exc:
+        _fail(f"{study_file}: {exc}", 4)
+    from .runner import failure
+
+    typer.echo(
+        f"{len(summary.done)} cases done, {len(summary.failed)} failed, "
+        f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
+    )
+    for cid in summary.failed:
+        rec = failure(study, cid)
+        first = (rec.get("message") or "").splitlines()[:1]
+        typer.echo(f"  failed {cid} ({rec.get('status')}): {first[0] if first else ''}")
+    if summary.failed:
+        typer.echo(f"  (tracebacks in {study.cases_dir}/<id>.failed.json)")
+    if summary.combined:
+        typer.echo(f"wrote {summary.combined}")
+    if summary.interrupted:
+        typer.echo("interrupted: finished cases are kept; run again to resume")
+        raise typer.Exit(130)
+    if summary.failed:
+        raise typer.Exit(1)
+
+
+@app.command("status")
+def status_command(
+    study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+) -> None:
+    """Report done, failed and missing cases, from the result files alone."""
+    from .runner import case_states, failure
+
+    study, _ = _load(study_file, check=False)
+    states = case_states(study)
+    counts = {k: sum(1 for v in states.values() if v == k) for k in ("done", "failed", "missing")}
+    typer.echo(
+        f"{study.name}: {len(states)} cases: {counts['done']} done, {counts['failed']} failed, "
+        f"{counts['missing']} missing ({study.cases_dir})"
+    )
+    for c in study.cases:
+        if states[c.id] == "failed":
+            rec = failure(study, c.id)
+            first = (rec.get("message") or "").splitlines()[:1]
+            at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
+            typer.echo(f"  failed {c.id} [{at}] ({rec.get('status')}): {first[0] if first else ''}")
+    missing = [c for c in study.cases if states[c.id] == "missing"]
+    for c in missing[:20]:
+        at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
+        typer.echo(f"  missing {c.id} [{at}]")
+    if len(missing) > 20:
+        typer.echo(f"  ... and {len(missing) - 20} more missing")
+
+
+@app.command("report")
+def report_command(
+    study: Annotated[Path, typer.Argument(help="study file (TOML) or its study.nc")],
+    case: Annotated[
+        str | None, typer.Option(help="case id (or a prefix) of the damage map")
+    ] = None,
+) -> None:
+    """Draw a study's summary plots (PNG) next to its results and print their paths."""
+    from .study import StudyError
+
+    if study.suffix == ".nc":
+        nc = study
+    else:
+        try:
+            from .study import load_study
+
+            nc = load_study(study).output / "study.nc"
+        except StudyError as exc:
+            _fail(str(exc))
+    if not nc.exists():
+        _fail(f"{nc}: no such file; run the study first ('lsmstudy run')")
+    from .report import make_report
+
+    try:
+        paths = make_report(nc, case=case)
+    except ValueError as exc:
+        _fail(str(exc))
+    for p in paths:
+        typer.echo(f"wrote {p}")
+
+
 def _progress_printer():
     """A bar on a terminal (redrawn per percent); every 25 % elsewhere (logs stay short)."""
     tty = sys.stderr.isatty()

@@ -37,6 +37,14 @@ def test_help_is_fast_and_imports_nothing_heavy():
         times.append(time.perf_counter() - t0)
         assert out.returncode == 0 and "case" in out.stdout
     assert min(times) < 1.0
+    for command in ("case", "plan", "run", "status", "report"):
+        t = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            out = run(command, "--help")
+            t.append(time.perf_counter() - t0)
+            assert out.returncode == 0 and "Usage" in out.stdout, command
+        assert min(t) < 1.0, command
     probe = subprocess.run(
         [
             sys.executable,

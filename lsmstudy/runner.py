@@ -1,0 +1,394 @@
+"""Running a study: cases on dask.distributed, one netCDF file per case, resume, failures.
+
+Layout of a study's results folder::
+
+    <output>/study.toml              the study file as run
+    <output>/cases/<id>.nc           one finished case (written atomically by the client)
+    <output>/cases/<id>.failed.json  one failed case: status, message, traceback
+    <output>/study.nc                all cases stacked along ``case`` (written at the end)
+    <output>/.lock                   held (flock) while a run is in progress
+
+A case is done when its ``.nc`` exists; nothing else is trusted. Workers return the dataset to
+the client, which writes it, so a cluster's workers need no shared file system.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import functools
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from . import __version__
+from .study import Study
+
+
+class StudyBusy(RuntimeError):
+    """Another run of the same study holds its lock."""
+
+
+# -- provenance -----------------------------------------------------------------------------
+@functools.cache
+def git_commit() -> str:
+    """The git commit of the lsmstudy source in use ("unknown" outside a checkout)."""
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    if out.returncode != 0:
+        return "unknown"
+    dirty = subprocess.run(
+        ["git", "-C", str(here), "status", "--porcelain", "--", "."],
+        capture_output=True,
+        text=True,
+        timeout=5,
+    ).stdout.strip()
+    return out.stdout.strip() + ("-dirty" if dirty else "")
+
+
+def versions() -> dict[str, str]:
+    import dask
+    import numba
+    import numpy
+    import xarray
+
+    return {
+        "lsmstudy_version": __version__,
+        "numpy_version": numpy.__version__,
+        "numba_version": numba.__version__,
+        "xarray_version": xarray.__version__,
+        "dask_version": dask.__version__,
+        "python_version": sys.version.split()[0],
+    }
+
+
+# -- the lock -------------------------------------------------------------------------------
+class StudyLock:
+    """An exclusive flock on ``<output>/.lock``; the kernel drops it if the process dies."""
+
+    def __init__(self, output: Path):
+        self.path = Path(output) / ".lock"
+        self.fh = None
+
+    def __enter__(self):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path, "a+")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            fh.close()
+            raise StudyBusy(
+                f"another run of this study is in progress ({holder}); wait for it or stop it "
+                f"(the lock is {self.path})"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {os.uname().nodename}\n")
+        fh.flush()
+        self.fh = fh
+        return self
+
+    def __exit__(self, *exc):
+        if self.fh is not None:
+            fcntl.flock(self.fh, fcntl.LOCK_UN)
+            self.fh.close()
+            self.fh = None
+
+
+# -- status from the files alone ------------------------------------------------------------
+def case_states(study: Study) -> dict[str, str]:
+    """{case id: "done" | "failed" | "missing"}, from the files alone."""
+    out = {}
+    for c in study.cases:
+        if study.case_file(c.id).exists():
+            out[c.id] = "done"
+        elif study.failed_file(c.id).exists():
+            out[c.id] = "failed"
+        else:
+            out[c.id] = "missing"
+    return out
+
+
+def failure(study: Study, cid: str) -> dict:
+    try:
+        return json.loads(study.failed_file(cid).read_text())
+    except (OSError, ValueError):
+        return {"status": "failed", "message": "(the failure record cannot be read)"}
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+# -- the task that runs on a worker ---------------------------------------------------------
+def run_case_task(case: dict, cid: str, threads: int):
+    """Run one case; returns ("ok", dataset) or ("failed", record). Never raises."""
+    t0 = time.perf_counter()
+    started = time.time()
+    try:
+        from .simulation import simulate
+
+        ds = simulate(case, threads=threads)
+        ds.attrs["run_started"] = started  # s since the epoch, on the worker's clock
+        ds.attrs["run_finished"] = time.time()
+        ds.attrs.update(versions())
+        ds.attrs["case_id"] = cid
+        ds.attrs["worker_host"] = os.uname().nodename
+        return "ok", ds
+    except BaseException as exc:  # noqa: BLE001 - every failure is recorded, not raised
+        status = getattr(exc, "status", "error")
+        return "failed", {
+            "case_id": cid,
+            "status": status,
+            "error": type(exc).__name__,
+            "message": str(exc),
+            "traceback": traceback.format_exc(),
+            "wall_time": time.perf_counter() - t0,
+            "host": os.uname().nodename,
+        }
+
+
+# -- the run --------------------------------------------------------------------------------
+@dataclass
+class RunSummary:
+    done: list
+    failed: list
+    skipped: list
+    interrupted: bool
+    wall_time: float
+    combined: Path | None
+    timings: dict
+
+
+def _eta(seconds: float) -> str:
+    if seconds != seconds or seconds == float("inf"):
+        return "--"
+    m, s = divmod(int(seconds + 0.5), 60)
+    h, m = divmod(m, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{s:02d}s"
+
+
+class Progress:
+    """One live line on a terminal (redrawn), a line per change elsewhere."""
+
+    def __init__(self, total: int, stream=None):
+        self.total = total
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.t0 = time.perf_counter()
+        self.last = None
+
+    def show(self, done: int, failed: int, running: int) -> None:
+        left = self.total - done - failed
+        elapsed = time.perf_counter() - self.t0
+        finished = done + failed
+        eta = elapsed / finished * left if finished else float("nan")
+        n = int(30 * finished / max(self.total, 1))
+        line = (
+            f"[{'#' * n}{'.' * (30 - n)}] {done} done, {failed} failed, {running} running, "
+            f"{left - running} left; {_eta(elapsed)} elapsed, ETA {_eta(eta)}"
+        )
+        key = (done, failed, running)
+        if self.tty:
+            self.stream.write("\r" + line + "\x1b[K")
+            self.stream.flush()
+        elif key != self.last:
+            self.stream.write(line + "\n")
+            self.stream.flush()
+        self.last = key
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def run_study(
+    study: Study,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    force: bool = False,
+    fail_fast: bool = False,
+    threads: int | None = None,
+    echo=print,
+) -> RunSummary:
+    """Run what is not done (everything with ``force``); write each case as it finishes."""
+    from .dataset import write_netcdf
+
+    t_start = time.perf_counter()
+    with StudyLock(study.output):
+        study.cases_dir.mkdir(parents=True, exist_ok=True)
+        # what a killed run was writing (never read as done, since it has another name)
+        for stale in study.cases_dir.glob(".*.part"):
+            stale.unlink(missing_ok=True)
+        _atomic_text(study.output / "study.toml", study.text)
+        states = case_states(study)
+        todo = [c for c in study.cases if force or states[c.id] != "done"]
+        skipped = [c.id for c in study.cases if c not in todo]
+        if skipped:
+            echo(f"{len(skipped)} of {len(study.cases)} cases already done (use --force to rerun)")
+        done, failed = [], []
+        interrupted = False
+        timings = {}
+        if todo:
+            interrupted = _run_cases(
+                study, todo, workers, scheduler, fail_fast, threads, echo, done, failed,
+                write_netcdf, timings,
+            )  # fmt: skip
+        combined = None
+        if any(study.case_file(c.id).exists() for c in study.cases):
+            from .combine import write_combined
+
+            combined = write_combined(study, timings.pop("datasets", None))
+    wall = time.perf_counter() - t_start
+    return RunSummary(done, failed, skipped, interrupted, wall, combined, timings)
+
+
+def _cluster(n_todo, workers, scheduler, threads, echo):
+    """A client on the given scheduler, or on a local cluster of processes."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler, timeout="20s", set_as_default=False)
+        n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
+        per_case = threads or 1
+        echo(f"scheduler {scheduler}: {n_workers} workers")
+        return client, None, per_case
+    cores = os.cpu_count() or 1
+    n_workers = workers or min(cores, n_todo)
+    n_workers = max(1, n_workers)
+    # one case per core; a study with fewer cases than cores gives each case the spare cores
+    per_case = threads or max(1, cores // n_workers)
+    cluster = LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address="127.0.0.1:0",
+        silence_logs=40,
+        # each worker's numba pool is as large as its cases use, so no idle OpenMP thread
+        # competes for the cores with the other workers
+        env={"NUMBA_NUM_THREADS": str(per_case), "OMP_NUM_THREADS": str(per_case)},
+    )
+    # not the default client: xarray would then lock each netCDF write through the scheduler
+    client = Client(cluster, set_as_default=False)
+    echo(f"local cluster: {n_workers} workers x {per_case} numba thread(s)")
+    return client, cluster, per_case
+
+
+def _run_cases(
+    study, todo, workers, scheduler, fail_fast, threads, echo, done, failed, write, timings
+):
+    """Submit, collect and write; fills ``timings`` (startup, loop, write, case walls)."""
+    from distributed import as_completed
+
+    from .combine import reduced
+    from .numba_cache import is_warm
+    from .simulation import warm_up
+
+    t0 = time.perf_counter()
+    timings.update(write=0.0, case_wall=[], datasets={})
+    if not scheduler and not is_warm():
+        # compile the kernels once here, so that the workers only load them from the cache
+        echo("compiling the numba kernels (once per lsmstudy version; about 80 s)")
+        warm_up()
+    client, cluster, per_case = _cluster(len(todo), workers, scheduler, threads, echo)
+    echo(f"dashboard: {client.dashboard_link}")
+    echo(f"{len(todo)} cases to run; results in {study.cases_dir}")
+    progress = Progress(len(todo))
+    timings["startup"] = time.perf_counter() - t0
+    t_loop = last_draw = time.perf_counter()
+    futures = {}
+    interrupted = False
+    try:
+        for c in todo:
+            fut = client.submit(
+                run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
+            )
+            futures[fut] = c
+        pending = set(futures)
+        n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
+        progress.show(0, 0, min(len(pending), n_workers))
+        ready = as_completed(list(futures), loop=client.loop)
+        while pending:
+            if not ready.has_ready():
+                time.sleep(0.1)
+                if time.perf_counter() - last_draw > 1.0:  # the clock of the ETA moves on
+                    progress.show(len(done), len(failed), min(len(pending), n_workers))
+                    last_draw = time.perf_counter()
+                continue
+            finished = ready.next_batch(block=False)
+            pending -= set(finished)
+            stop = False
+            for fut in finished:
+                c = futures[fut]
+                try:
+                    kind, payload = fut.result()
+                except Exception as exc:  # the worker died, or the task could not run
+                    kind, payload = (
+                        "failed",
+                        {
+                            "case_id": c.id,
+                            "status": "error",
+                            "error": type(exc).__name__,
+                            "message": str(exc),
+                            "traceback": traceback.format_exc(),
+                        },
+                    )
+                if kind == "ok":
+                    t_w = time.perf_counter()
+                    payload.attrs["study_name"] = study.name
+                    payload.attrs["git_commit"] = git_commit()
+                    write(payload, study.case_file(c.id))
+                    timings["write"] += time.perf_counter() - t_w
+                    timings["case_wall"].append(float(payload["wall_time"]))
+                    timings["datasets"][c.id] = reduced(payload)
+                    study.failed_file(c.id).unlink(missing_ok=True)
+                    done.append(c.id)
+                else:
+                    payload["swept"] = c.swept
+                    _atomic_text(study.failed_file(c.id), json.dumps(payload, indent=1))
+                    failed.append(c.id)
+                    if fail_fast:
+                        stop = True
+                fut.release()
+            progress.show(len(done), len(failed), min(len(pending), n_workers))
+            last_draw = time.perf_counter()
+            if stop:
+                for fut in pending:
+                    fut.cancel()
+                pending = set()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        timings["loop"] = time.perf_counter() - t_loop
+        progress.close()
+        for fut in futures:
+            fut.cancel()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return interrupted
+
+
+def now_iso() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")

@@ -1,0 +1,235 @@
+"""Study files: a TOML scene plus a sweep, expanded into cases with stable ids.
+
+A study file has the case's sections (``[material]``, ``[sample]``, ``[drive]``, ``[voids]``,
+``[grains]``, ``[fracture]``, ``[numerics]``, ``[outputs]``, a top-level ``seed``), a
+``[study]`` section (``name``, ``output``) and an optional ``[sweep]``::
+
+    [sweep]
+    "voids.porosity" = [0.0, 0.05, 0.10]          # a list
+    "drive.velocity" = {start = 300.0, stop = 600.0, num = 4}   # evenly spaced, both ends
+    seed = {count = 3}                            # seeds 0, 1, 2 (or a list)
+    [[sweep.zip]]                                 # these vary together (one factor)
+    "voids.diameter" = [30e-6, 50e-6]
+    "grains.size" = [0.0, 40e-6]
+
+The cases are the Cartesian product of the factors (each plain key one factor, each zip group
+one factor), in file order, the last factor varying fastest. See docs/study-file.md.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import MODEL_VERSION
+from .case import SCHEMA, TOP_LEVEL, CaseError, check_value, nearest, param, resolve_case
+
+STUDY_KEYS = {"name": "study name (default: the file's stem)", "output": "results folder"}
+# the paper's four parameters get short names in the combined dataset
+SHORT_NAMES = {
+    "voids.porosity": "porosity",
+    "voids.diameter": "void_diameter",
+    "drive.velocity": "impact_velocity",
+    "seed": "seed",
+}
+
+
+class StudyError(ValueError):
+    """Bad study input: names the file, the key and what is wrong."""
+
+    def __init__(self, path: str | Path, key: str, message: str):
+        self.path, self.key = str(path), key
+        where = f"{key}: " if key else ""
+        super().__init__(f"{path}: {where}{message}")
+
+
+def coordinate_name(key: str) -> str:
+    """Name of a swept parameter's coordinate in the combined dataset."""
+    return SHORT_NAMES.get(key, key)
+
+
+@dataclass
+class Case:
+    id: str
+    index: int
+    case: dict  # resolved
+    swept: dict  # dotted key -> value
+
+
+@dataclass
+class Study:
+    path: Path
+    text: str
+    name: str
+    output: Path
+    base: dict  # the scene sections as given
+    factors: list  # [[key, ...], values: list of tuples]
+    cases: list = field(default_factory=list)
+
+    @property
+    def swept_keys(self) -> list[str]:
+        return [k for keys, _ in self.factors for k in keys]
+
+    @property
+    def cases_dir(self) -> Path:
+        return self.output / "cases"
+
+    def case_file(self, case_id: str) -> Path:
+        return self.cases_dir / f"{case_id}.nc"
+
+    def failed_file(self, case_id: str) -> Path:
+        return self.cases_dir / f"{case_id}.failed.json"
+
+
+def case_id(resolved: dict) -> str:
+    """A hash of the full resolved parameters and the model version (12 hex digits)."""
+    blob = json.dumps({"model": MODEL_VERSION, "case": resolved}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+def _values(path, key: str, spec: Any) -> list:
+    """The values of one swept key: a list, {start, stop, num} or (seed) {count}."""
+    if isinstance(spec, dict):
+        if key == "seed" and set(spec) <= {"count", "start"} and "count" in spec:
+            count, start = spec["count"], spec.get("start", 0)
+            if not isinstance(count, int) or count < 1 or not isinstance(start, int):
+                raise StudyError(path, f"sweep.{key}", "count must be a positive integer")
+            return list(range(start, start + count))
+        if set(spec) != {"start", "stop", "num"}:
+            alt = " (or {count} for seeds)" if key == "seed" else ""
+            raise StudyError(
+                path, f"sweep.{key}", f"a range is {{start, stop, num}}{alt}, got {sorted(spec)}"
+            )
+        num = spec["num"]
+        if not isinstance(num, int) or num < 1:
+            raise StudyError(path, f"sweep.{key}", f"num must be a positive integer, got {num!r}")
+        values = np.linspace(float(spec["start"]), float(spec["stop"]), num).tolist()
+        return [int(round(v)) for v in values] if param(key).kind == "int" else values
+    if not isinstance(spec, list):
+        raise StudyError(path, f"sweep.{key}", f"expected a list of values, got {spec!r}")
+    if not spec:
+        raise StudyError(path, f"sweep.{key}", "an empty list sweeps nothing")
+    return list(spec)
+
+
+def _check_key(path, key: str) -> None:
+    try:
+        p = param(key)
+    except CaseError as exc:
+        raise StudyError(path, f"sweep.{key}", f"names nothing: {exc.message}") from None
+    if p.kind == "str" and not p.choices:
+        raise StudyError(path, f"sweep.{key}", "is not a scalar parameter")
+
+
+def _check_value(path, key: str, value: Any) -> Any:
+    try:
+        return check_value(key, param(key), value)
+    except CaseError as exc:
+        raise StudyError(path, f"sweep.{key}", exc.message) from None
+
+
+def parse_sweep(path, sweep: Any) -> list:
+    """The sweep's factors: [(keys, [value tuples])], in file order."""
+    if not isinstance(sweep, dict):
+        raise StudyError(path, "sweep", "expected a table")
+    if not sweep:
+        raise StudyError(path, "sweep", "names nothing: give at least one dotted key")
+    factors = []
+    for key, spec in sweep.items():
+        if key == "zip":
+            groups = spec if isinstance(spec, list) else [spec]
+            for g, group in enumerate(groups):
+                if not isinstance(group, dict) or len(group) < 2:
+                    raise StudyError(path, f"sweep.zip[{g}]", "a zip group needs two keys or more")
+                keys = list(group)
+                cols = []
+                for k in keys:
+                    _check_key(path, k)
+                    cols.append([_check_value(path, k, v) for v in _values(path, k, group[k])])
+                lengths = {len(c) for c in cols}
+                if len(lengths) > 1:
+                    sizes = ", ".join(f"{k}: {len(c)}" for k, c in zip(keys, cols, strict=True))
+                    raise StudyError(
+                        path, f"sweep.zip[{g}]", f"the lists differ in length ({sizes})"
+                    )
+                factors.append((keys, list(zip(*cols, strict=True))))
+            continue
+        _check_key(path, key)
+        values = [_check_value(path, key, v) for v in _values(path, key, spec)]
+        factors.append(([key], [(v,) for v in values]))
+    seen = [k for keys, _ in factors for k in keys]
+    dup = {k for k in seen if seen.count(k) > 1}
+    if dup:
+        raise StudyError(path, "sweep", f"{', '.join(sorted(dup))} swept twice")
+    return factors
+
+
+def _set(case: dict, key: str, value: Any) -> None:
+    if "." in key:
+        section, name = key.split(".", 1)
+        case.setdefault(section, {})[name] = value
+    else:
+        case[key] = value
+
+
+def load_study(path: str | Path, text: str | None = None) -> Study:
+    """Read, check and expand a study file; raises StudyError naming the file and key."""
+    path = Path(path)
+    if text is None:
+        try:
+            text = path.read_text()
+        except FileNotFoundError:
+            raise StudyError(path, "", "no such file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise StudyError(path, "", f"not valid TOML: {exc}") from None
+    allowed = [*SCHEMA, *TOP_LEVEL, "study", "sweep"]
+    for key in data:
+        if key not in allowed:
+            raise StudyError(path, key, f"unknown section{nearest(key, allowed)}")
+    meta = data.pop("study", {}) or {}
+    if not isinstance(meta, dict):
+        raise StudyError(path, "study", "expected a table")
+    for key in meta:
+        if key not in STUDY_KEYS:
+            raise StudyError(path, f"study.{key}", f"unknown key{nearest(key, STUDY_KEYS)}")
+    name = meta.get("name", path.stem)
+    if not isinstance(name, str) or not name or "/" in name:
+        raise StudyError(path, "study.name", f"expected a non-empty name, got {name!r}")
+    output = Path(meta.get("output", Path("results") / name))
+    sweep = data.pop("sweep", None)
+    factors = [] if sweep is None else parse_sweep(path, sweep)
+    study = Study(path, text, name, output, data, factors)
+    try:
+        resolve_case(data)  # the base case itself, for errors that name the file's own key
+    except CaseError as exc:
+        if not any(k == exc.key for k in study.swept_keys):
+            raise StudyError(path, exc.key, exc.message) from None
+    ids = {}
+    for index, combo in enumerate(itertools.product(*[vals for _, vals in factors])):
+        case = copy.deepcopy(data)
+        swept = {}
+        for (keys, _), values in zip(factors, combo, strict=True):
+            for k, v in zip(keys, values, strict=True):
+                _set(case, k, v)
+                swept[k] = v
+        try:
+            resolved = resolve_case(case)
+        except CaseError as exc:
+            at = ", ".join(f"{k} = {v!r}" for k, v in swept.items())
+            raise StudyError(path, exc.key, f"{exc.message} (in the case {at})") from None
+        cid = case_id(resolved)
+        if cid in ids:
+            raise StudyError(path, "sweep", f"cases {ids[cid]} and {index} are the same case")
+        ids[cid] = index
+        study.cases.append(Case(cid, index, resolved, swept))
+    return study

@@ -1,0 +1,140 @@
+"""Study files: expansion, stable ids and every bad-input error (no simulation runs here)."""
+
+import pytest
+
+import lsmstudy.study as study_mod
+from lsmstudy.study import StudyError, load_study
+
+EXAMPLE = """
+[study]
+name = "porosity-velocity"
+[material]
+preset = "alumina"
+[sample]
+length = 2e-3
+width = 0.4e-3
+particle_diameter = 10e-6
+[drive]
+kind = "flyer"
+thickness = 0.5e-3
+[voids]
+diameter = 50e-6
+[sweep]
+"voids.porosity" = [0.0, 0.05, 0.10]
+"drive.velocity" = [300.0, 500.0]
+seed = { count = 3 }
+"""
+
+
+def study(text, name="s.toml", tmp_path=None):
+    return load_study(name, text=text)
+
+
+def test_the_issue_example_expands_to_the_product_in_file_order():
+    s = study(EXAMPLE)
+    assert len(s.cases) == 3 * 2 * 3
+    assert s.output.as_posix() == "results/porosity-velocity"
+    first, last = s.cases[0].swept, s.cases[-1].swept
+    assert first == {"voids.porosity": 0.0, "drive.velocity": 300.0, "seed": 0}
+    assert last == {"voids.porosity": 0.1, "drive.velocity": 500.0, "seed": 2}
+    assert [c.swept["seed"] for c in s.cases[:4]] == [0, 1, 2, 0]  # the last varies fastest
+    c = s.cases[7].case
+    assert c["voids"]["porosity"] == 0.05 and c["drive"]["velocity"] == 300.0
+    assert c["seed"] == 1 and c["sample"]["width"] == 0.4e-3
+    assert len({x.id for x in s.cases}) == 18
+
+
+def test_ranges_seed_lists_and_zips():
+    text = EXAMPLE.split("[sweep]")[0] + (
+        "[sweep]\n"
+        '"drive.velocity" = {start = 100.0, stop = 400.0, num = 4}\n'
+        "seed = [5, 9]\n"
+        '[[sweep.zip]]\n"voids.porosity" = [0.05, 0.1, 0.2]\n'
+        '"voids.diameter" = [30e-6, 50e-6, 80e-6]\n'
+    )
+    s = study(text)
+    assert len(s.cases) == 4 * 2 * 3
+    assert sorted({c.swept["drive.velocity"] for c in s.cases}) == [100.0, 200.0, 300.0, 400.0]
+    assert {c.swept["seed"] for c in s.cases} == {5, 9}
+    pairs = {(c.swept["voids.porosity"], c.swept["voids.diameter"]) for c in s.cases}
+    assert pairs == {(0.05, 30e-6), (0.1, 50e-6), (0.2, 80e-6)}  # together, not a product
+    assert s.swept_keys == ["drive.velocity", "seed", "voids.porosity", "voids.diameter"]
+    # no sweep at all: one case
+    assert len(study(EXAMPLE.split("[sweep]")[0]).cases) == 1
+
+
+def test_case_ids_are_stable_and_depend_on_the_physics_alone(monkeypatch):
+    a = study(EXAMPLE)
+    b = study(EXAMPLE.replace('name = "porosity-velocity"', 'name = "other"\noutput = "x"'))
+    assert [c.id for c in a.cases] == [c.id for c in b.cases]  # run settings do not count
+    # the same physics written differently: sections reordered, a default spelled out
+    reordered = EXAMPLE.replace(
+        '[drive]\nkind = "flyer"\nthickness = 0.5e-3\n',
+        '[drive]\nthickness = 0.5e-3\nkind = "flyer"\n',
+    ).replace("[voids]\n", "[voids]\nspread = 0.0\n")
+    assert [c.id for c in study(reordered).cases] == [c.id for c in a.cases]
+    # changing one parameter changes the id of every case
+    wider = study(EXAMPLE.replace("width = 0.4e-3", "width = 0.5e-3"))
+    assert not {c.id for c in wider.cases} & {c.id for c in a.cases}
+    # and so does the model version
+    monkeypatch.setattr(study_mod, "MODEL_VERSION", "999")
+    assert study(EXAMPLE).cases[0].id != a.cases[0].id
+    # a 12-hex-digit id, as the file names use
+    assert all(len(c.id) == 12 and int(c.id, 16) >= 0 for c in a.cases)
+
+
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        # an unknown key, with the nearest valid spelling
+        (("[voids]\n", "[voids]\nporosty = 0.1\n"), r"s.toml: voids.porosty: unknown key "
+         r"\(did you mean 'porosity'\?\)"),
+        (("[study]\n", "[studdy]\n"), r"s.toml: studdy: unknown section \(did you mean 'study'"),
+        (("[study]\n", "[study]\noutptu = 'x'\n"), r"study.outptu: unknown key.*'output'"),
+        # a sweep key that names nothing
+        (('"drive.velocity"', '"drive.velocty"'), r"sweep.drive.velocty: names nothing: "
+         r".*did you mean 'drive.velocity'"),
+        (("seed = { count = 3 }", '"voids.porosty" = [0.1]'), r"sweep.voids.porosty: names "
+         r"nothing.*'voids.porosity'"),
+        # a wrong type
+        (("thickness = 0.5e-3", 'thickness = "thick"'), r"drive.thickness: .*number"),
+        (("[0.0, 0.05, 0.10]", '["none", 0.1]'), r"sweep.voids.porosity: .*number"),
+        # a value out of its physical range
+        (("[0.0, 0.05, 0.10]", "[0.0, 0.6]"), r"sweep.voids.porosity: must be < 0.5, got 0.6"),
+        (("[0.0, 0.05, 0.10]", "[-0.1]"), r"sweep.voids.porosity: must be >= 0"),
+        # a unit slip: 40 m voids in a 2 mm sample
+        (("diameter = 50e-6", "diameter = 40.0"), r"voids.diameter: 40 m is larger .*did you "
+         r"mean 40e-6, i.e. 40 um\?"),
+        # malformed sweeps
+        (("seed = { count = 3 }", "seed = { count = 0 }"), r"sweep.seed: count must be a "
+         r"positive"),
+        (("[0.0, 0.05, 0.10]", "{start = 0.0, stop = 0.1}"),
+         r"sweep.voids.porosity: a range is \{start, stop, num\}"),
+        (("seed = { count = 3 }", "seed = []"), r"sweep.seed: an empty list sweeps nothing"),
+        (("seed = { count = 3 }", '[[sweep.zip]]\n"drive.velocity" = [1.0, 2.0]\nseed = [1, 2]'),
+         r"sweep: drive.velocity swept twice"),
+    ],
+)  # fmt: skip
+def test_bad_input_is_an_error_naming_the_file_the_key_and_what_is_wrong(edit, match):
+    old, new = edit
+    assert old in EXAMPLE
+    with pytest.raises(StudyError, match=match):
+        study(EXAMPLE.replace(old, new, 1))
+
+
+def test_a_sweep_that_names_nothing_is_an_error():
+    with pytest.raises(StudyError, match=r"s.toml: sweep: names nothing"):
+        study(EXAMPLE.split("[sweep]")[0] + "[sweep]\n")
+    zipped = EXAMPLE.split("[sweep]")[0] + (
+        '[sweep]\n[[sweep.zip]]\n"voids.porosity" = [0.1, 0.2]\n"drive.velocity" = [1.0]\n'
+    )
+    with pytest.raises(StudyError, match=r"sweep.zip\[0\]: the lists differ in length"):
+        study(zipped)
+
+
+def test_a_consistency_error_names_the_case_it_occurs_in():
+    # voids of 0.39 mm do not fit in a 0.4 mm wide sample once porosity is on
+    text = EXAMPLE.replace("diameter = 50e-6", "diameter = 0.39e-3")
+    with pytest.raises(StudyError, match=r"voids.diameter: .*do not fit.*in the case "
+                       r"voids.porosity = 0.05"):  # fmt: skip
+        study(text)
