@@ -1,11 +1,12 @@
 """Peak memory of a one-million-particle case, per particle, over a process that has already
 imported lsmstudy (and compiled its kernels on a tiny case).
 
-    python benchmarks/memory.py [--particles 1000000] [--steps 20]
+    python benchmarks/memory.py [--particles 1000000] [--steps 20] [--porosity 0.1]
 
-Builds a dense flyer-on-target scene of about the requested size with fracture and contacts
-on (the full state), runs a few steps, and reports (peak RSS after - peak RSS before) /
-particles, read from the kernel's ru_maxrss.
+Builds a flyer-on-target scene of about the requested size with fracture and contacts on (the
+full state; voids of 5 d at the given porosity), runs a few steps, computes the end-of-run
+diagnostics (damage profile, void areas, the per-particle damage map), and reports
+(peak RSS after - peak RSS before) / particles, read from the kernel's ru_maxrss.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--particles", type=int, default=1_000_000)
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--porosity", type=float, default=0.1)
     args = ap.parse_args()
     warm_up()
     cols = 500
@@ -41,6 +43,7 @@ def main() -> None:
             "particle_diameter": D,
         },
         "drive": {"kind": "flyer", "velocity": 300.0, "thickness": 0.2 * rows * ROW_SPACING * D},
+        "voids": {"porosity": args.porosity, "diameter": 5 * D},
         "outputs": {"n_probes": 9},
         "numerics": {"rotation": True},
     }
@@ -49,6 +52,7 @@ def main() -> None:
     sim.recompute_forces()
     sim.advance(args.steps)
     sim.energies()
+    sim._final_diagnostics({}, {})
     after = peak_rss_bytes()
     n = sim.scene.n_particles
     print(

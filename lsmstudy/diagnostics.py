@@ -84,17 +84,26 @@ def slab_edges(n_rows: int, bin_rows: int, h: float, length: float) -> np.ndarra
     return np.clip(edges, 0.0, length)
 
 
-def damage_profile(bond_row, target_bond, broken, n_rows, bin_rows):
-    """Broken / initial target bonds per slab [n_slabs] (NaN in a slab with no bond).
+def bonds_per_row(mask: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
+    """Count of a per-slot mask [3n] by the row of each slot's near end [n_rows].
+
+    Slots are b = k n + p with particles row-major, so the mask is a [3, rows, cols] block.
+    """
+    return mask.reshape(3, n_rows, n_cols).sum(axis=(0, 2))
+
+
+def damage_profile(initial_per_row, broken_per_row, bin_rows):
+    """Broken / initial target bonds per slab of ``bin_rows`` rows (NaN in an empty slab).
 
     A bond belongs to the slab of its near end's row: every slab of a uniform lattice then holds
     the same bonds (B rows of in-row bonds and B layers of inter-row bonds), so the profile does
     not alias.
     """
+    n_rows = initial_per_row.size
     n_slabs = -(-n_rows // bin_rows)
-    slab = bond_row[target_bond] // bin_rows
-    total = np.bincount(slab, minlength=n_slabs)
-    gone = np.bincount(slab, weights=broken[target_bond].astype(float), minlength=n_slabs)
+    slab = np.arange(n_rows) // bin_rows
+    total = np.bincount(slab, weights=initial_per_row, minlength=n_slabs)
+    gone = np.bincount(slab, weights=broken_per_row, minlength=n_slabs)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(total > 0, gone / np.maximum(total, 1), np.nan)
 

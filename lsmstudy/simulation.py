@@ -17,6 +17,7 @@ import numpy as np
 from . import __version__
 from .case import resolve_case
 from .diagnostics import (
+    bonds_per_row,
     contiguous_depths,
     damage_profile,
     free_surface_velocity,
@@ -409,15 +410,12 @@ class Simulation:
         h = ROW_SPACING * lat.d
         first = -lat.row_start * lat.n_cols  # lattice index of target site 0
         broken = self.state != 1
-        bond_row = np.tile(lat.row, 3)
         edges = slab_edges(sc.n_target_rows, out["bin_rows"], h, sc.length)
-        profile = damage_profile(
-            np.where(self.target_bond, bond_row, 0),
-            self.target_bond,
-            broken,
-            sc.n_target_rows,
-            out["bin_rows"],
-        )
+        # per row of the whole lattice (flyer rows first), then the target's rows alone
+        initial = bonds_per_row(self.target_bond, lat.n_rows, lat.n_cols)
+        gone = bonds_per_row(self.target_bond & broken, lat.n_rows, lat.n_cols)
+        first_row = -lat.row_start
+        profile = damage_profile(initial[first_row:], gone[first_row:], out["bin_rows"])
         coords["depth"] = 0.5 * (edges[:-1] + edges[1:])
         data["damage_profile"] = profile
         damaged, shielded = contiguous_depths(profile, edges, out["severe_damage"])

@@ -7,7 +7,7 @@ import pytest
 
 import lsmstudy
 from lsmstudy.case import resolve_case
-from lsmstudy.diagnostics import contiguous_depths, damage_profile, slab_edges
+from lsmstudy.diagnostics import bonds_per_row, contiguous_depths, damage_profile, slab_edges
 from lsmstudy.scene import build_scene
 from lsmstudy.simulation import ModelValidityError
 
@@ -110,10 +110,15 @@ def test_damaged_and_shielded_depth_follow_their_definitions():
     assert contiguous_depths(np.array([0.9, 0.6, 0.7, 0.8]), edges, 0.5) == (19.0, 0.0)
     assert contiguous_depths(np.array([0.1, 0.6, 0.2, 0.1]), edges, 0.5) == (0.0, 7.5)
     # bonds count in the slab of their near end's row; a uniform lattice does not alias
-    rows = np.repeat(np.arange(20), 3)
-    broken = np.tile([False, True, True], 20)
-    prof = damage_profile(rows, np.ones(60, bool), broken, 20, 6)
+    mask = np.zeros((3, 20, 4), bool)
+    mask[1:, :, :] = True  # the +-30 deg slots of every row
+    per_row = bonds_per_row(mask.ravel(), 20, 4)
+    np.testing.assert_array_equal(per_row, 8)
+    prof = damage_profile(np.full(20, 12.0), per_row.astype(float), 6)
     np.testing.assert_allclose(prof, 2 / 3)
+    mask[:, 7, 0] = False  # rows count their own slots only
+    per_row = bonds_per_row(mask.ravel(), 20, 4)
+    assert per_row[7] == 6 and per_row.sum() == 158
 
 
 EXTREMES = [
