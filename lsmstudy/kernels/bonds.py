@@ -118,21 +118,25 @@ def _run(k, lo, hi, i0, j0, shift, n, x, y, th, state, e_break, k_n, k_s, l0, ro
     sb = k * n + i0
     n_flag = 0
     for c in range(lo, hi):
-        i = i0 + c
-        j = j0 + c
-        st = 1.0 if state[sb + c] == 1 else 0.0
+        # unsigned indices: numba then emits no negative-index wraparound, whose selects kept
+        # the loads and stores of this loop from being contiguous vector moves
+        u = np.uint64(c)
+        i = np.uint64(i0 + c)
+        j = np.uint64(j0 + c)
+        b = np.uint64(sb + c)
+        st = 1.0 if state[b] == 1 else 0.0
         thsum = th[i] + th[j] if rotation else 0.0
         fx_, fy_, t_, e_, bad = _pair(
             x[j] - x[i], y[j] + shift - y[i], thsum, c0, s0, st, k_n, k_s, l0, rotation
         )
         # branch-free: e_break is infinite where nothing can break
-        bad = bad | ((e_ >= e_break[sb + c]) & (st > 0.0))
-        gx[c] = fx_
-        gy[c] = fy_
+        bad = bad | ((e_ >= e_break[b]) & (st > 0.0))
+        gx[u] = fx_
+        gy[u] = fy_
         if rotation:
-            gt[c] = t_
-        ge[c] = e_
-        gb[c] = bad
+            gt[u] = t_
+        ge[u] = e_
+        gb[u] = bad
         n_flag += bad
     return n_flag
 
@@ -140,11 +144,12 @@ def _run(k, lo, hi, i0, j0, shift, n, x, y, th, state, e_break, k_n, k_s, l0, ro
 @nb.njit(**JIT)
 def _scatter(lo, hi, j0, gx, gy, gt, fx, fy, tq, rotation):
     for c in range(lo, hi):
-        fx[j0 + c] -= gx[c]
-        fy[j0 + c] -= gy[c]
+        u, j = np.uint64(c), np.uint64(j0 + c)
+        fx[j] -= gx[u]
+        fy[j] -= gy[u]
     if rotation:
         for c in range(lo, hi):
-            tq[j0 + c] += gt[c]
+            tq[np.uint64(j0 + c)] += gt[np.uint64(c)]
 
 
 @nb.njit(**JIT)
@@ -239,15 +244,30 @@ def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, sta
                 gt[c] = 0.0
     # near ends (contiguous), then far ends (a contiguous run and one wrapping column)
     for c in range(C):
-        fx[base + c] += gx[c]
-        fy[base + c] += gy[c]
+        u, i = np.uint64(c), np.uint64(base + c)
+        fx[i] += gx[u]
+        fy[i] += gy[u]
     if rotation:
         for c in range(C):
-            tq[base + c] += gt[c]
+            tq[np.uint64(base + c)] += gt[np.uint64(c)]
     _scatter(lo, hi, jrow + off, gx, gy, gt, fx, fy, tq, rotation)
     if edge >= 0:
         _scatter(edge, edge + 1, jrow + eoff, gx, gy, gt, fx, fy, tq, rotation)
     return e_frac, n_new
+
+
+@nb.njit(**JIT)
+def _aligned(m):
+    """A zeroed float64 buffer of m values starting on a 64-byte boundary.
+
+    The row loops read and write these buffers with 32-byte vector moves; the allocator only
+    promises 16-byte alignment, and where a buffer landed on an odd 16 bytes every other
+    vector access split a cache line: a run ran 11.5 or 16.6 M particle-steps/s by the luck of
+    the heap (benchmarks/README.md).
+    """
+    buf = np.zeros(m + 8)
+    off = ((-buf.ctypes.data) % 64) // 8
+    return buf[off : off + m]
 
 
 @nb.njit(**JIT)
@@ -264,10 +284,10 @@ def _chunk(
     """
     n = x.shape[0]
     C = n_cols
-    gx = np.zeros(C)
-    gy = np.zeros(C)
-    gt = np.zeros(C)
-    ge = np.zeros(C)
+    gx = _aligned(C)
+    gy = _aligned(C)
+    gt = _aligned(C)
+    ge = _aligned(C)
     gb = np.zeros(C, np.bool_)
     e_frac = 0.0
     n_new = 0
