@@ -142,19 +142,32 @@ def _atomic_text(path: Path, text: str) -> None:
 
 # -- the task that runs on a worker ---------------------------------------------------------
 def run_case_task(case: dict, cid: str, threads: int):
-    """Run one case; returns ("ok", dataset) or ("failed", record). Never raises."""
+    """Run one case; returns ("ok", outputs) or ("failed", record). Never raises.
+
+    The outputs are plain numpy (``simulation.run_case``): the client makes the Dataset.
+    """
     t0 = time.perf_counter()
     started = time.time()
     try:
-        from .simulation import simulate
+        import numba
+        import numpy
 
-        ds = simulate(case, threads=threads)
-        ds.attrs["run_started"] = started  # s since the epoch, on the worker's clock
-        ds.attrs["run_finished"] = time.time()
-        ds.attrs.update(versions())
-        ds.attrs["case_id"] = cid
-        ds.attrs["worker_host"] = os.uname().nodename
-        return "ok", ds
+        from .simulation import run_case
+
+        out = run_case(case, threads=threads)
+        out["attrs"].update(
+            {
+                "run_started": started,  # s since the epoch, on the worker's clock
+                "run_finished": time.time(),
+                "case_id": cid,
+                "worker_host": os.uname().nodename,
+                # what computed the numbers (the client's versions are added when it writes)
+                "worker_numba_version": numba.__version__,
+                "worker_numpy_version": numpy.__version__,
+                "worker_python_version": sys.version.split()[0],
+            }
+        )
+        return "ok", out
     except BaseException as exc:  # noqa: BLE001 - every failure is recorded, not raised
         status = getattr(exc, "status", "error")
         return "failed", {
@@ -302,6 +315,7 @@ def _run_cases(
     from distributed import as_completed
 
     from .combine import reduced
+    from .dataset import make_dataset
     from .numba_cache import is_warm
     from .simulation import warm_up
 
@@ -356,8 +370,12 @@ def _run_cases(
                     )
                 if kind == "ok":
                     t_w = time.perf_counter()
-                    payload.attrs["study_name"] = study.name
-                    payload.attrs["git_commit"] = git_commit()
+                    attrs = {**versions(), **payload["attrs"]}
+                    attrs["study_name"] = study.name
+                    attrs["git_commit"] = git_commit()
+                    payload = make_dataset(
+                        payload["data"], payload["coords"], payload["case"], attrs
+                    )
                     write(payload, study.case_file(c.id))
                     timings["write"] += time.perf_counter() - t_w
                     timings["case_wall"].append(float(payload["wall_time"]))

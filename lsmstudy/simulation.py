@@ -502,21 +502,24 @@ class Simulation:
         )
 
 
-def simulate(
+def run_case(
     case: Mapping[str, Any],
     threads: int | None = None,
     progress: Callable[[float], None] | None = None,
-):
-    """Run one case and return its xarray Dataset (see README for the case's keys)."""
-    from .dataset import make_dataset
+) -> dict[str, Any]:
+    """Run one case; returns its outputs as plain numpy: {"data", "coords", "case", "attrs"}.
 
+    ``simulate`` makes the Dataset of it; a study's workers return it as it is (no xarray to
+    import in each worker process, and a cheaper trip back to the client).
+    """
     t0 = _time.perf_counter()
     resolved = resolve_case(case)
     scene = build_scene(resolved)
     warm_up()
     out = Simulation(scene, threads=threads).run(progress=progress)
     out["data"]["wall_time"] = _time.perf_counter() - t0
-    attrs = {
+    out["case"] = resolved
+    out["attrs"] = {
         "lsmstudy_version": __version__,
         "rotation": "true" if scene.rotation else "false",
         "contacts": "true" if scene.contacts else "false",
@@ -525,4 +528,16 @@ def simulate(
         "output_interval": scene.output_interval,
         "status": "ok",
     }
-    return make_dataset(out["data"], out["coords"], resolved, attrs)
+    return out
+
+
+def simulate(
+    case: Mapping[str, Any],
+    threads: int | None = None,
+    progress: Callable[[float], None] | None = None,
+):
+    """Run one case and return its xarray Dataset (see README for the case's keys)."""
+    from .dataset import make_dataset
+
+    out = run_case(case, threads=threads, progress=progress)
+    return make_dataset(out["data"], out["coords"], out["case"], out["attrs"])
