@@ -8,8 +8,9 @@ Layout of a study's results folder::
     <output>/study.nc                all cases stacked along ``case`` (written at the end)
     <output>/.lock                   held (flock) while a run is in progress
 
-A case is done when its ``.nc`` exists; nothing else is trusted. Workers return the dataset to
-the client, which writes it, so a cluster's workers need no shared file system.
+A case is done when its ``.nc`` exists; nothing else is trusted. Workers return each case's
+outputs (plain numpy) to the client, which makes the dataset and writes it, so a cluster's
+workers need no shared file system.
 """
 
 from __future__ import annotations
@@ -277,6 +278,10 @@ def run_study(
     return RunSummary(done, failed, skipped, interrupted, wall, combined, timings)
 
 
+def _n(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
 def _cluster(n_todo, workers, scheduler, threads, echo):
     """A client on the given scheduler, or on a local cluster of processes."""
     from distributed import Client, LocalCluster
@@ -285,7 +290,7 @@ def _cluster(n_todo, workers, scheduler, threads, echo):
         client = Client(scheduler, timeout="20s", set_as_default=False)
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
         per_case = threads or 1
-        echo(f"scheduler {scheduler}: {n_workers} workers")
+        echo(f"scheduler {scheduler}: {_n(n_workers, 'worker')}")
         return client, None, per_case
     cores = os.cpu_count() or 1
     n_workers = workers or min(cores, n_todo)
@@ -304,7 +309,7 @@ def _cluster(n_todo, workers, scheduler, threads, echo):
     )
     # not the default client: xarray would then lock each netCDF write through the scheduler
     client = Client(cluster, set_as_default=False)
-    echo(f"local cluster: {n_workers} workers x {per_case} numba thread(s)")
+    echo(f"local cluster: {_n(n_workers, 'worker')} x {_n(per_case, 'numba thread')} each")
     return client, cluster, per_case
 
 

@@ -156,3 +156,42 @@ def test_friction_never_adds_energy_and_books_what_it_takes():
     assert k_rub < 0.999 * e0  # friction took energy...
     assert e0 - k_rub == pytest.approx(rub.acc[1], rel=1e-2)  # ...and booked what it took
     assert np.abs(rub.om).max() > 0  # and set the disks turning
+
+
+def scene_of(**sections):
+    from lsmstudy.case import resolve_case
+    from lsmstudy.scene import build_scene
+
+    case = {"sample": {"length": 0.2e-3, "width": 0.1e-3, "particle_diameter": D}}
+    case.update(sections)
+    return build_scene(resolve_case(case))
+
+
+def test_bond_energy_of_each_criterion(alumina_springs):
+    s = alumina_springs
+    intact = lambda sc: sc.bond_energy_limit[sc.bond_state == 1]  # noqa: E731
+    np.testing.assert_allclose(intact(scene_of()), ALUMINA.fracture_energy * D / 2, rtol=1e-15)
+    sc = scene_of(fracture={"criterion": "strain", "critical_strain": 0.004})
+    np.testing.assert_allclose(intact(sc), 0.5 * s.k_n * (0.004 * D) ** 2, rtol=1e-15)
+    assert np.all(np.isinf(intact(scene_of(fracture={"criterion": "none"}))))
+    # the strain criterion breaks a bond in tension at eps_c exactly
+    lat, state = one_bond(s)
+    e_b = 0.5 * s.k_n * (0.004 * D) ** 2
+    for f, expect in ((1 - 1e-7, 1), (1 + 1e-7, 2)):
+        y = lat.y.copy()
+        y[1] += f * 0.004 * D
+        after, _ = break_bonds(lat, lat.x, y, np.zeros(lat.n_particles), s, e_b, state)
+        assert after[0] == expect
+
+
+def test_pullback_and_spall_strength_from_the_free_surface_record():
+    from lsmstudy.diagnostics import pullback
+
+    t = np.linspace(0, 1e-6, 201)
+    rise = np.clip(t / 1e-7, 0, 1) * 100.0
+    dip = 30.0 * np.exp(-(((t - 5e-7) / 5e-8) ** 2))
+    du, sigma = pullback(t, rise - dip, 3900 * 10_000.0)
+    assert du == pytest.approx(30.0, rel=1e-3)
+    assert sigma == pytest.approx(3900 * 10_000.0 * du / 2, rel=1e-12)  # rho c_L du / 2
+    flat, _ = pullback(t, rise, 3900 * 10_000.0)  # no pullback: NaN
+    assert math.isnan(flat)

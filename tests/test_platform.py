@@ -134,6 +134,7 @@ def test_a_failing_case_is_recorded_and_the_others_finish(tmp_path):
     path, out = write_study(tmp_path, '"numerics.energy_tolerance" = [0.05, 1e-12, 0.04]\n')
     res = lsm("run", path, "--workers", "1")
     assert res.returncode == 1
+    assert "local cluster: 1 worker x 2 numba threads each" in res.stdout  # the spare core
     study = load_study(path)
     bad = study.cases[1]
     assert f"failed {bad.id} (energy_error)" in res.stdout
@@ -243,7 +244,7 @@ def test_a_run_on_a_separately_started_dask_scheduler_and_worker(tmp_path):
         path, out = write_study(tmp_path, '"drive.velocity" = [200.0, 400.0]\n')
         res = lsm("run", path, "--scheduler", address)
         assert res.returncode == 0, res.stdout + res.stderr
-        assert f"scheduler {address}: 1 workers" in res.stdout
+        assert f"scheduler {address}: 1 worker" in res.stdout
         assert "2 cases done" in res.stdout
         with xr.open_dataset(out / "study.nc") as ds:
             assert list(ds.status.values) == ["ok", "ok"]
