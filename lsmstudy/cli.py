@@ -77,6 +77,10 @@ def case_command(
     typer.echo(f"wrote {output}")
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def _load(study_file: Path, check: bool = True):
     """The study, checked (every case resolved and, with ``check``, buildable)."""
     from .case import CaseError
@@ -177,7 +181,7 @@ def run_command(
     from .runner import failure
 
     typer.echo(
-        f"{len(summary.done)} cases done, {len(summary.failed)} failed, "
+        f"{_count(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
         f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
     )
     for cid in summary.failed:

@@ -128,7 +128,10 @@ def open_study(path: str | Path, grid: bool = True):
     if not factors:
         return ds
     leads = [f[0] for f in factors]
-    out = ds.set_index(case=leads).unstack("case").transpose(*leads, ...)
+    if len(leads) == 1:
+        out = ds.swap_dims(case=leads[0])
+    else:
+        out = ds.set_index(case=leads).unstack("case").transpose(*leads, ...)
     for f in factors:
         for name in f[1:]:
             # a zipped parameter: constant along every other dimension

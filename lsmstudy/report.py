@@ -138,7 +138,8 @@ def plot_shielding(ds, out: Path, plt) -> Path:
                 if sel.size == 0:
                     continue
                 vals = ds[name].isel(case=sel).values * 1e3
-                xs.append(p)
+                # porosity not swept: the porosity the cases were built with
+                xs.append(p if p == p else float(ds["measured_porosity"].isel(case=sel).mean()))
                 mean.append(np.mean(vals))
                 std.append(np.std(vals))
             ax.errorbar(xs, mean, yerr=std, color=colour, marker="o", capsize=3,

@@ -246,13 +246,16 @@ def test_a_run_on_a_separately_started_dask_scheduler_and_worker(tmp_path):
         assert res.returncode == 0, res.stdout + res.stderr
         assert f"scheduler {address}: 1 worker" in res.stdout
         assert "2 cases done" in res.stdout
+        assert "local cluster" not in res.stdout  # the separate worker ran them
         with xr.open_dataset(out / "study.nc") as ds:
             assert list(ds.status.values) == ["ok", "ok"]
             np.testing.assert_allclose(ds.impact_velocity.values, [200.0, 400.0])
-            # the worker ran them: a process other than this test's and the CLI's
+            # and ran them as asked: the faster flyer drives the free surface faster
             assert float(ds.free_surface_velocity.isel(case=1).max()) > float(
                 ds.free_surface_velocity.isel(case=0).max()
             )
+        # one swept parameter: the grid is one-dimensional along it
+        assert open_study(path)["shielded_depth"].dims == ("impact_velocity",)
     finally:
         for p in (worker, sched):
             if p is not None:
