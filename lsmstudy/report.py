@@ -56,15 +56,26 @@ def _label(name, value):
     return f"{name} {value:g}"
 
 
+def _panel_row(plt, n: int):
+    """A row of n panels sharing the y axis: (figure, list of axes)."""
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), sharey=True, squeeze=False)
+    return fig, list(axes[0])
+
+
+def _save(fig, path: Path, plt, dpi: int = 120) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_free_surface(ds, out: Path, plt) -> Path:
     porosities = _values(ds, "porosity")
     velocities = _values(ds, "impact_velocity")
-    fig, axes = plt.subplots(
-        1, len(porosities), figsize=(4.2 * len(porosities), 3.6), sharey=True, squeeze=False
-    )
+    fig, axes = _panel_row(plt, len(porosities))
     colours = plt.cm.viridis(np.linspace(0, 0.85, len(velocities)))
     t = ds["time"].values * 1e9
-    for ax, p in zip(axes[0], porosities, strict=True):
+    for ax, p in zip(axes, porosities, strict=True):
         for colour, v in zip(colours, velocities, strict=True):
             for k, i in enumerate(_select(ds, porosity=p, impact_velocity=v)):
                 fsv = ds["free_surface_velocity"].isel(case=i).values
@@ -78,24 +89,18 @@ def plot_free_surface(ds, out: Path, plt) -> Path:
         ax.set_title(_label("porosity", p))
         ax.set_xlabel("time since impact (ns)")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("free-surface velocity (m/s)")
-    axes[0][-1].legend(title="impact velocity", fontsize=8)
-    fig.tight_layout()
-    path = out / "free_surface_velocity.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    axes[0].set_ylabel("free-surface velocity (m/s)")
+    axes[-1].legend(title="impact velocity", fontsize=8)
+    return _save(fig, out / "free_surface_velocity.png", plt)
 
 
 def plot_damage_profiles(ds, out: Path, plt) -> Path:
     porosities = _values(ds, "porosity")
     velocities = _values(ds, "impact_velocity")
-    fig, axes = plt.subplots(
-        1, len(velocities), figsize=(4.2 * len(velocities), 3.6), sharey=True, squeeze=False
-    )
+    fig, axes = _panel_row(plt, len(velocities))
     colours = plt.cm.plasma(np.linspace(0, 0.8, len(porosities)))
     depth = ds["depth"].values * 1e3
-    for ax, v in zip(axes[0], velocities, strict=True):
+    for ax, v in zip(axes, velocities, strict=True):
         for colour, p in zip(colours, porosities, strict=True):
             sel = _select(ds, porosity=p, impact_velocity=v)
             if sel.size == 0:
@@ -112,13 +117,9 @@ def plot_damage_profiles(ds, out: Path, plt) -> Path:
         ax.set_xlabel("depth below the impact face (mm)")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("broken / initial bonds")
-    axes[0][-1].legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "damage_profile.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    axes[0].set_ylabel("broken / initial bonds")
+    axes[-1].legend(fontsize=8)
+    return _save(fig, out / "damage_profile.png", plt)
 
 
 def plot_shielding(ds, out: Path, plt) -> Path:
@@ -150,11 +151,7 @@ def plot_shielding(ds, out: Path, plt) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("depth (mm)")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "shielding.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "shielding.png", plt)
 
 
 def plot_damage_fraction(ds, out: Path, plt) -> Path:
@@ -179,11 +176,7 @@ def plot_damage_fraction(ds, out: Path, plt) -> Path:
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "damage_fraction.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "damage_fraction.png", plt)
 
 
 def default_case(ds) -> int:
@@ -221,11 +214,7 @@ def plot_damage_map(case_file: Path, out: Path, plt) -> Path:
     ax.set_ylabel("y at rest (mm)")
     ax.set_title(title, fontsize=9)
     fig.colorbar(sc, ax=ax, label="broken / initial bonds", fraction=0.03, pad=0.02)
-    fig.tight_layout()
-    path = out / f"damage_map_{cid}.png"
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
-    return path
+    return _save(fig, out / f"damage_map_{cid}.png", plt, dpi=150)
 
 
 def make_report(study_nc: Path, case: str | None = None) -> list[Path]:

@@ -15,15 +15,21 @@ ALUMINA = PRESETS["alumina"]
 D = 10e-6
 
 
-def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
-    """Bond forces and torques from the numba kernel (fracture off)."""
+def bond_kernel(lat, x, y, th, spr, rotation=True, state=None, e_break=None):
+    """One call of the numba bond kernel: (fx, fy, tau, state after, fracture energy booked).
+
+    With ``e_break`` (a number or one per slot) fracture is on; without, it is off.
+    """
     from lsmstudy.kernels.bonds import accumulate_bond_forces
     from lsmstudy.lattice import row_chunks
 
     n = x.size
     fx, fy, tq = np.zeros(n), np.zeros(n), np.zeros(n)
     chunks = row_chunks(lat.n_rows)
-    state = lat.bond_exists.astype(np.uint8) if state is None else state
+    state = lat.bond_exists.astype(np.uint8) if state is None else state.copy()
+    fracture = e_break is not None
+    limit = np.full(lat.n_slots, np.inf) if not fracture else np.asarray(e_break, float)
+    frac = np.zeros(chunks.size - 1)
     accumulate_bond_forces(
         lat.row_start,
         lat.n_rows,
@@ -32,7 +38,7 @@ def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
         lat.bond_j,
         lat.bond_image,
         state,
-        np.full(lat.n_slots, np.inf),
+        np.broadcast_to(limit, (lat.n_slots,)).copy(),
         x,
         y,
         th,
@@ -47,11 +53,16 @@ def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
         lat.width,
         0.0,
         rotation,
-        False,
-        np.zeros(chunks.size - 1),
+        fracture,
+        frac,
         np.zeros(chunks.size - 1, np.int64),
     )
-    return fx, fy, tq
+    return fx, fy, tq, state, float(frac.sum())
+
+
+def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
+    """Bond forces and torques from the numba kernel (fracture off)."""
+    return bond_kernel(lat, x, y, th, spr, rotation, state)[:3]
 
 
 def custom_simulation(
@@ -107,4 +118,11 @@ def alumina_springs():
     return springs(ALUMINA, D)
 
 
-__all__ = ["ALUMINA", "D", "kernel_forces", "custom_simulation", "triangular_lattice"]
+__all__ = [
+    "ALUMINA",
+    "D",
+    "bond_kernel",
+    "kernel_forces",
+    "custom_simulation",
+    "triangular_lattice",
+]

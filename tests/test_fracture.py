@@ -4,46 +4,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALUMINA, D, custom_simulation
+from conftest import ALUMINA, D, bond_kernel, custom_simulation
 
-from lsmstudy.kernels.bonds import accumulate_bond_forces
-from lsmstudy.lattice import row_chunks, triangular_lattice
+from lsmstudy.lattice import triangular_lattice
 
 
 def break_bonds(lat, x, y, th, spr, e_break, state=None):
     """One fracturing force evaluation; returns (state after, fracture energy booked)."""
-    n = x.size
-    chunks = row_chunks(lat.n_rows)
-    state = lat.bond_exists.astype(np.uint8) if state is None else state.copy()
-    frac = np.zeros(chunks.size - 1)
-    accumulate_bond_forces(
-        lat.row_start,
-        lat.n_rows,
-        lat.n_cols,
-        chunks,
-        lat.bond_j,
-        lat.bond_image,
-        state,
-        np.broadcast_to(np.asarray(e_break, float), (lat.n_slots,)).copy(),
-        x,
-        y,
-        th,
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        np.zeros(n),
-        spr.k_n,
-        spr.k_s,
-        spr.d,
-        lat.width,
-        0.0,
-        True,
-        True,
-        frac,
-        np.zeros(chunks.size - 1, np.int64),
-    )
-    return state, float(frac.sum())
+    return bond_kernel(lat, x, y, th, spr, True, state, e_break)[3:]
 
 
 def griffith(spr):
