@@ -328,7 +328,7 @@ def _run_cases(
     timings.update(write=0.0, case_wall=[], datasets={})
     if not scheduler and not is_warm():
         # compile the kernels once here, so that the workers only load them from the cache
-        echo("compiling the numba kernels (once per lsmstudy version; about 80 s)")
+        echo("compiling the numba kernels (once per lsmstudy version and machine; about 70 s)")
         warm_up()
     client, cluster, per_case = _cluster(len(todo), workers, scheduler, threads, echo)
     echo(f"dashboard: {client.dashboard_link}")
