@@ -105,9 +105,11 @@ def _load(study_file: Path, check: bool = True):
     return study, sizes
 
 
-# the cost estimate of `plan`: particle-steps per second of one core with fracture and contacts
-# on (benchmarks/README.md: about 11 M elastic, 1.1x that with fracture and contacts)
-PLAN_RATE = 10e6
+# the cost estimate of `plan`: site-steps per second of one core with rotation, fracture and
+# contacts on. benchmarks/README.md: 16 M for the 160,000-site lattice with rotation, 1.12x that
+# with fracture and contacts; a small case (3,300 sites, 400 output samples) runs at about 6 M
+# in its time loop, the outputs weighing more. 8 M is between the two.
+PLAN_RATE = 8e6
 
 
 @app.command("plan")
@@ -142,7 +144,7 @@ def plan_command(
     typer.echo(
         f"{len(study.cases)} cases; still to run: about {total:.0f} core-seconds "
         f"(~{total / cores:.0f} s on {cores} cores, at {PLAN_RATE / 1e6:.0f} M particle-steps/s "
-        "per core, plus about 1 s per case and 5 s to start the cluster)"
+        "per core, plus about 0.3 s per case, 1 s per worker and 1 s to start the cluster)"
     )
     typer.echo(f"results go to {study.cases_dir}/ and {study.output / 'study.nc'}")
 
