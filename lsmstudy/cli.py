@@ -77,14 +77,10 @@ def case_command(
     typer.echo(f"wrote {output}")
 
 
-def _count(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
 def _load(study_file: Path, check: bool = True):
     """The study, checked (every case resolved and, with ``check``, buildable)."""
     from .case import CaseError
-    from .study import StudyError, load_study
+    from .study import StudyError, load_study, swept_label
 
     try:
         study = load_study(study_file)
@@ -96,7 +92,7 @@ def _load(study_file: Path, check: bool = True):
                 try:
                     sizes[c.id] = describe(c.case)
                 except CaseError as exc:
-                    at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
+                    at = swept_label(c.swept)
                     raise StudyError(
                         study_file, exc.key, f"{exc.message} (in the case {at})"
                     ) from None
@@ -180,16 +176,16 @@ def run_command(
         )
     except StudyBusy as exc:
         _fail(f"{study_file}: {exc}", 4)
-    from .runner import failure
+    from .runner import failure_line
+    from .study import plural
 
     typer.echo(
-        f"{_count(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
+        f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
         f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
     )
     for cid in summary.failed:
-        rec = failure(study, cid)
-        first = (rec.get("message") or "").splitlines()[:1]
-        typer.echo(f"  failed {cid} ({rec.get('status')}): {first[0] if first else ''}")
+        status, first = failure_line(study, cid)
+        typer.echo(f"  failed {cid} ({status}): {first}")
     if summary.failed:
         typer.echo(f"  (tracebacks in {study.cases_dir}/<id>.failed.json)")
     if summary.combined:
@@ -206,7 +202,8 @@ def status_command(
     study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
 ) -> None:
     """Report done, failed and missing cases, from the result files alone."""
-    from .runner import case_states, failure
+    from .runner import case_states, failure_line
+    from .study import swept_label
 
     study, _ = _load(study_file, check=False)
     states = case_states(study)
@@ -217,14 +214,11 @@ def status_command(
     )
     for c in study.cases:
         if states[c.id] == "failed":
-            rec = failure(study, c.id)
-            first = (rec.get("message") or "").splitlines()[:1]
-            at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
-            typer.echo(f"  failed {c.id} [{at}] ({rec.get('status')}): {first[0] if first else ''}")
+            status, first = failure_line(study, c.id)
+            typer.echo(f"  failed {c.id} [{swept_label(c.swept)}] ({status}): {first}")
     missing = [c for c in study.cases if states[c.id] == "missing"]
     for c in missing[:20]:
-        at = ", ".join(f"{k} = {v!r}" for k, v in c.swept.items())
-        typer.echo(f"  missing {c.id} [{at}]")
+        typer.echo(f"  missing {c.id} [{swept_label(c.swept)}]")
     if len(missing) > 20:
         typer.echo(f"  ... and {len(missing) - 20} more missing")
 
@@ -237,17 +231,13 @@ def report_command(
     ] = None,
 ) -> None:
     """Draw a study's summary plots (PNG) next to its results and print their paths."""
+    from .combine import study_file_of
     from .study import StudyError
 
-    if study.suffix == ".nc":
-        nc = study
-    else:
-        try:
-            from .study import load_study
-
-            nc = load_study(study).output / "study.nc"
-        except StudyError as exc:
-            _fail(str(exc))
+    try:
+        nc = study_file_of(study)
+    except StudyError as exc:
+        _fail(str(exc))
     if not nc.exists():
         _fail(f"{nc}: no such file; run the study first ('lsmstudy run')")
     from .report import make_report

@@ -29,7 +29,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from . import __version__
-from .study import Study
+from .study import Study, plural
 
 
 class StudyBusy(RuntimeError):
@@ -133,6 +133,24 @@ def failure(study: Study, cid: str) -> dict:
         return {"status": "failed", "message": "(the failure record cannot be read)"}
 
 
+def failure_line(study: Study, cid: str) -> tuple[str, str]:
+    """(status, first line of the message) of a failed case's record."""
+    rec = failure(study, cid)
+    lines = (rec.get("message") or "").splitlines()
+    return str(rec.get("status")), lines[0] if lines else ""
+
+
+def failure_record(cid: str, exc: BaseException, status: str | None = None) -> dict:
+    """What a failed case's .failed.json holds (called inside the ``except``)."""
+    return {
+        "case_id": cid,
+        "status": status or getattr(exc, "status", "error"),
+        "error": type(exc).__name__,
+        "message": str(exc),
+        "traceback": traceback.format_exc(),
+    }
+
+
 def _atomic_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
@@ -170,13 +188,8 @@ def run_case_task(case: dict, cid: str, threads: int):
         )
         return "ok", out
     except BaseException as exc:  # noqa: BLE001 - every failure is recorded, not raised
-        status = getattr(exc, "status", "error")
         return "failed", {
-            "case_id": cid,
-            "status": status,
-            "error": type(exc).__name__,
-            "message": str(exc),
-            "traceback": traceback.format_exc(),
+            **failure_record(cid, exc),
             "wall_time": time.perf_counter() - t0,
             "host": os.uname().nodename,
         }
@@ -247,8 +260,6 @@ def run_study(
     echo=print,
 ) -> RunSummary:
     """Run what is not done (everything with ``force``); write each case as it finishes."""
-    from .dataset import write_netcdf
-
     t_start = time.perf_counter()
     with StudyLock(study.output):
         study.cases_dir.mkdir(parents=True, exist_ok=True)
@@ -261,14 +272,11 @@ def run_study(
         skipped = [c.id for c in study.cases if c not in todo]
         if skipped:
             echo(f"{len(skipped)} of {len(study.cases)} cases already done (use --force to rerun)")
-        done, failed = [], []
-        interrupted = False
-        timings = {}
+        done, failed, interrupted, timings = [], [], False, {}
         if todo:
-            interrupted = _run_cases(
-                study, todo, workers, scheduler, fail_fast, threads, echo, done, failed,
-                write_netcdf, timings,
-            )  # fmt: skip
+            done, failed, interrupted, timings = _run_cases(
+                study, todo, workers, scheduler, fail_fast, threads, echo
+            )
         combined = None
         if any(study.case_file(c.id).exists() for c in study.cases):
             from .combine import write_combined
@@ -276,10 +284,6 @@ def run_study(
             combined = write_combined(study, timings.pop("datasets", None))
     wall = time.perf_counter() - t_start
     return RunSummary(done, failed, skipped, interrupted, wall, combined, timings)
-
-
-def _n(count: int, noun: str) -> str:
-    return f"{count} {noun}{'' if count == 1 else 's'}"
 
 
 def _cluster(n_todo, workers, scheduler, threads, echo):
@@ -290,7 +294,7 @@ def _cluster(n_todo, workers, scheduler, threads, echo):
         client = Client(scheduler, timeout="20s", set_as_default=False)
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
         per_case = threads or 1
-        echo(f"scheduler {scheduler}: {_n(n_workers, 'worker')}")
+        echo(f"scheduler {scheduler}: {plural(n_workers, 'worker')}")
         return client, None, per_case
     cores = os.cpu_count() or 1
     n_workers = workers or min(cores, n_todo)
@@ -309,23 +313,26 @@ def _cluster(n_todo, workers, scheduler, threads, echo):
     )
     # not the default client: xarray would then lock each netCDF write through the scheduler
     client = Client(cluster, set_as_default=False)
-    echo(f"local cluster: {_n(n_workers, 'worker')} x {_n(per_case, 'numba thread')} each")
+    echo(f"local cluster: {plural(n_workers, 'worker')} x {plural(per_case, 'numba thread')} each")
     return client, cluster, per_case
 
 
-def _run_cases(
-    study, todo, workers, scheduler, fail_fast, threads, echo, done, failed, write, timings
-):
-    """Submit, collect and write; fills ``timings`` (startup, loop, write, case walls)."""
+def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
+    """Submit, collect and write: (done ids, failed ids, interrupted, timings).
+
+    ``timings``: startup, loop, write and per-case wall times (s), and the finished cases'
+    reduced datasets for ``study.nc``.
+    """
     from distributed import as_completed
 
     from .combine import reduced
-    from .dataset import make_dataset
+    from .dataset import make_dataset, write_netcdf
     from .numba_cache import is_warm
     from .simulation import warm_up
 
     t0 = time.perf_counter()
-    timings.update(write=0.0, case_wall=[], datasets={})
+    done, failed = [], []
+    timings = {"write": 0.0, "case_wall": [], "datasets": {}}
     if not scheduler and not is_warm():
         # compile the kernels once here, so that the workers only load them from the cache
         echo("compiling the numba kernels (once per lsmstudy version and machine; about 70 s)")
@@ -363,16 +370,7 @@ def _run_cases(
                 try:
                     kind, payload = fut.result()
                 except Exception as exc:  # the worker died, or the task could not run
-                    kind, payload = (
-                        "failed",
-                        {
-                            "case_id": c.id,
-                            "status": "error",
-                            "error": type(exc).__name__,
-                            "message": str(exc),
-                            "traceback": traceback.format_exc(),
-                        },
-                    )
+                    kind, payload = "failed", failure_record(c.id, exc, "error")
                 if kind == "ok":
                     t_w = time.perf_counter()
                     attrs = {**versions(), **payload["attrs"]}
@@ -381,7 +379,7 @@ def _run_cases(
                     payload = make_dataset(
                         payload["data"], payload["coords"], payload["case"], attrs
                     )
-                    write(payload, study.case_file(c.id))
+                    write_netcdf(payload, study.case_file(c.id))
                     timings["write"] += time.perf_counter() - t_w
                     timings["case_wall"].append(float(payload["wall_time"]))
                     timings["datasets"][c.id] = reduced(payload)
@@ -410,7 +408,7 @@ def _run_cases(
         client.close()
         if cluster is not None:
             cluster.close()
-    return interrupted
+    return done, failed, interrupted, timings
 
 
 def now_iso() -> str:

@@ -177,8 +177,7 @@ def build_scene(case: dict) -> Scene:
     if micro.voids is not None:
         # no bond reaches into a void
         present = micro.present
-        i = np.tile(np.arange(n), 3)
-        bond_state[~(present[i] & present[lat.bond_j])] = 0
+        bond_state[~(present[lat.bond_i] & present[lat.bond_j])] = 0
     scene = assemble_scene(
         case,
         bond_state,
@@ -224,8 +223,7 @@ def build_microstructure(case, n_rows, n_cols, d, first_target, lat) -> Microstr
     if v["porosity"] > 0:
         voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, d, rng_voids)
         present[first_target:] = ~voids.removed
-    i = np.tile(np.arange(n), 3)
-    j = lat.bond_j.astype(np.int64)
+    i, j = lat.bond_i, lat.bond_j
     in_target = (i >= first_target) & (j >= first_target)
     g = case["grains"]
     if g["size"] > 0:

@@ -108,7 +108,7 @@ class Simulation:
         self.chunk_breaks = np.zeros(n_chunks, np.int64)
         self.time = 0.0
         self.step = 0
-        i = np.tile(np.arange(n), 3)
+        i = lat.bond_i
         self.target_bond = (self.state == 1) & scene.is_target[i] & scene.is_target[lat.bond_j]
         self.n_target_bonds0 = int(np.count_nonzero(self.target_bond))
         self.n_bonds0 = int(np.count_nonzero(self.state == 1))

@@ -51,6 +51,15 @@ class StudyError(ValueError):
         super().__init__(f"{path}: {where}{message}")
 
 
+def swept_label(swept: dict) -> str:
+    """``voids.porosity = 0.1, seed = 2``: a case's swept values, for messages."""
+    return ", ".join(f"{k} = {v!r}" for k, v in swept.items())
+
+
+def plural(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
 def coordinate_name(key: str) -> str:
     """Name of a swept parameter's coordinate in the combined dataset."""
     return SHORT_NAMES.get(key, key)
@@ -225,8 +234,9 @@ def load_study(path: str | Path, text: str | None = None) -> Study:
         try:
             resolved = resolve_case(case)
         except CaseError as exc:
-            at = ", ".join(f"{k} = {v!r}" for k, v in swept.items())
-            raise StudyError(path, exc.key, f"{exc.message} (in the case {at})") from None
+            raise StudyError(
+                path, exc.key, f"{exc.message} (in the case {swept_label(swept)})"
+            ) from None
         cid = case_id(resolved)
         if cid in ids:
             raise StudyError(path, "sweep", f"cases {ids[cid]} and {index} are the same case")
