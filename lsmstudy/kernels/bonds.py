@@ -63,13 +63,18 @@ def rel_angle(sa, ca):
 
 
 @nb.njit(inline="always", **JIT)
+def slot_vector(b, n, bond_j, bond_image, x, y, width):
+    """(i, j, r_x, r_y) of slot b: its ends and r = x_j - x_i with j's periodic image."""
+    i = b % n
+    j = bond_j[b]
+    return i, j, x[j] - x[i], y[j] + bond_image[b] * width - y[i]
+
+
+@nb.njit(inline="always", **JIT)
 def slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation):
     """(rx, ry, l, delta_n, delta_s) of slot b, exact (scalar path)."""
     k = b // n
-    i = b - k * n
-    j = bond_j[b]
-    rx = x[j] - x[i]
-    ry = y[j] + bond_image[b] * width - y[i]
+    i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
     l = math.sqrt(rx * rx + ry * ry)
     c0 = SLOT_COS[k]
     s0 = SLOT_SIN[k]
@@ -530,10 +535,7 @@ def accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, w
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
-        i = b % n
-        j = bond_j[b]
-        rx = x[j] - x[i]
-        ry = y[j] + bond_image[b] * width - y[i]
+        i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
         l2 = rx * rx + ry * ry
         g = gamma * ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / l2
         fx[i] += g * rx
@@ -591,10 +593,7 @@ def bond_damping_power(bond_j, bond_image, state, x, y, vx, vy, width, gamma):
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
-        i = b % n
-        j = bond_j[b]
-        rx = x[j] - x[i]
-        ry = y[j] + bond_image[b] * width - y[i]
+        i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
         dv = ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / math.sqrt(rx * rx + ry * ry)
         p += gamma * dv * dv
     return p

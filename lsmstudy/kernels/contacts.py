@@ -17,6 +17,7 @@ import numba as nb
 import numpy as np
 
 from . import JIT
+from .bonds import slot_vector
 
 
 @nb.njit(inline="always", **JIT)
@@ -281,10 +282,7 @@ def min_separation(bond_j, bond_image, state, x, y, width, n_pairs, pair_i, pair
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
-        i = b % n
-        j = bond_j[b]
-        rx = x[j] - x[i]
-        ry = y[j] + bond_image[b] * width - y[i]
+        _, _, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
         m2 = min(m2, rx * rx + ry * ry)
     for q in range(max(n_pairs, 0)):
         i = pair_i[q]
