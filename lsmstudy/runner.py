@@ -335,7 +335,7 @@ def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
     timings = {"write": 0.0, "case_wall": [], "datasets": {}}
     if not scheduler and not is_warm():
         # compile the kernels once here, so that the workers only load them from the cache
-        echo("compiling the numba kernels (once per lsmstudy version and machine; about 70 s)")
+        echo("compiling the numba kernels (once per lsmstudy version and machine; about 40 s)")
         warm_up()
     client, cluster, per_case = _cluster(len(todo), workers, scheduler, threads, echo)
     echo(f"dashboard: {client.dashboard_link}")

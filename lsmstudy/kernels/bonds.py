@@ -173,7 +173,7 @@ def _slot_columns(k, odd, C):
 @nb.njit(**JIT)
 def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, state, e_break,
                k_n, k_s, l0, width, rotation, fracture, gx, gy, gt, ge, gb):  # fmt: skip
-    """All slots of direction k (a literal at each call) of one row: forces on both ends.
+    """All slots of direction k of one row: forces on both ends.
 
     Returns (fracture energy, bonds broken). The row buffers gx.. hold one direction at a time,
     so that they stay in L1.
@@ -299,69 +299,10 @@ def _chunk(
     for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
         odd = ((row_start + r) & 1) == 1
         base = r * C
-        e, m = _direction(
-            0,
-            odd,
-            base,
-            C,
-            n,
-            bond_j,
-            bond_image,
-            x,
-            y,
-            th,
-            fx,
-            fy,
-            tq,
-            state,
-            e_break,
-            k_n,
-            k_s,
-            l0,
-            width,
-            rotation,
-            fracture,
-            gx,
-            gy,
-            gt,
-            ge,
-            gb,
-        )
-        e_frac += e
-        n_new += m
-        if r + 1 < n_rows:  # the last row has no slots to a next row
+        # the last row has no slots to a next row (directions 1 and 2)
+        for k in range(3 if r + 1 < n_rows else 1):
             e, m = _direction(
-                1,
-                odd,
-                base,
-                C,
-                n,
-                bond_j,
-                bond_image,
-                x,
-                y,
-                th,
-                fx,
-                fy,
-                tq,
-                state,
-                e_break,
-                k_n,
-                k_s,
-                l0,
-                width,
-                rotation,
-                fracture,
-                gx,
-                gy,
-                gt,
-                ge,
-                gb,
-            )
-            e_frac += e
-            n_new += m
-            e, m = _direction(
-                2,
+                k,
                 odd,
                 base,
                 C,
