@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import D, kernel_forces
+from helpers import D, kernel_forces
 
 from lsmstudy.kernels.bonds import asin_series, bond_energy, bond_forces_reference, rel_angle
 from lsmstudy.lattice import triangular_lattice

@@ -4,17 +4,13 @@ import math
 
 import numpy as np
 import pytest
-from conftest import D, custom_simulation
+from helpers import ALUMINA_SPRINGS, TIMING, D, custom_simulation
 
 import lsmstudy
 from lsmstudy.case import CaseError, resolve_case
 from lsmstudy.lattice import triangular_lattice
-from lsmstudy.materials import PRESETS, springs
 from lsmstudy.scene import TimeStepError, build_scene
 from lsmstudy.simulation import Simulation
-
-SPR = springs(PRESETS["alumina"], D)
-TIMING = {"wall_time", "loop_time", "compile_time", "particle_steps_per_second"}
 
 
 def elastic_flyer(**numerics):
@@ -39,7 +35,7 @@ def crossing(t, f, level, start=0, rising=True):
 def travelling_pulse(component, n_rows=700, width=15.0, x0=80.0):
     """A right-going Gaussian pulse (velocity with its matching strain) in a periodic strip."""
     lat = triangular_lattice(0, n_rows, 4, D)
-    c = SPR.c_l if component == 0 else SPR.c_s
+    c = ALUMINA_SPRINGS.c_l if component == 0 else ALUMINA_SPRINGS.c_s
     xi = (lat.x - x0 * D) / (width * D)
     v = np.zeros((lat.n_particles, 2))
     v[:, component] = np.exp(-0.5 * xi**2)
@@ -72,7 +68,7 @@ def test_pulse_arrival_between_two_planes_gives_the_wave_speeds(component, tol):
     speed = (planes[1] - planes[0]) / (peaks[1] - peaks[0])
     assert speed == pytest.approx(c, rel=tol)
     # the wrong wave speed is far outside the tolerance: the check can fail
-    other = SPR.c_s if component == 0 else SPR.c_l
+    other = ALUMINA_SPRINGS.c_s if component == 0 else ALUMINA_SPRINGS.c_l
     assert abs(speed - other) > 10 * tol * c
 
 
@@ -147,7 +143,7 @@ def two_free_particles(v=5.0, offset=0.0):
 def head_on(factor, phase, v=500.0):
     """Relative KE error and final velocities of a head-on collision at dt = factor d/c_L."""
     sim = two_free_particles(v=v)
-    sim.scene.dt = factor * D / SPR.c_l
+    sim.scene.dt = factor * D / ALUMINA_SPRINGS.c_l
     sim.x[1] = sim.x[0] + D + 2 * v * sim.scene.dt * (3 + phase)  # contact begins mid-step
     sim.recompute_forces()
     e0 = sim.kinetic_energy()
@@ -194,7 +190,7 @@ def thermal_energy_growth(factor):
     vel = rng.standard_normal((lat.n_particles, 2))
     sim = custom_simulation(lat, vel, rotation=True)
     c_max = sim.scene.max_time_step_factor
-    sim.scene.dt = factor * c_max * D / SPR.c_l  # bypass the guard on purpose
+    sim.scene.dt = factor * c_max * D / ALUMINA_SPRINGS.c_l  # bypass the guard on purpose
     sim.om[:] = rng.standard_normal(lat.n_particles) * 2.0 / D
     sim.recompute_forces()
     energy = []

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALUMINA, D, bond_kernel, custom_simulation
+from helpers import ALUMINA, D, bond_kernel, custom_simulation
 
 from lsmstudy.lattice import triangular_lattice
 

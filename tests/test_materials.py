@@ -1,10 +1,9 @@
 import math
 
 import pytest
+from helpers import ALUMINA
 
-from lsmstudy.materials import PRESETS, Material, MaterialError, effective_constants, springs
-
-ALUMINA = PRESETS["alumina"]
+from lsmstudy.materials import Material, MaterialError, effective_constants, springs
 
 
 def test_alumina_springs_and_wave_speeds_match_model_reference():

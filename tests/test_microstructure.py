@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import D
 
 from lsmstudy.case import CaseError, resolve_case
 from lsmstudy.lattice import ROW_SPACING
@@ -16,7 +17,6 @@ from lsmstudy.microstructure import (
 )
 from lsmstudy.scene import build_scene
 
-D = 10e-6
 N_ROWS, N_COLS = 80, 40
 
 

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import TIMING
 
 import lsmstudy
 from lsmstudy.case import resolve_case
@@ -13,7 +14,6 @@ from lsmstudy.simulation import ModelValidityError
 
 LENGTH = 1e-3
 SEEDS = (1, 2, 3)
-TIMING = {"wall_time", "loop_time", "compile_time", "particle_steps_per_second"}
 
 
 def plate_impact(porosity, seed, velocity=600.0, **numerics):
