@@ -214,8 +214,9 @@ def test_unknown_keys_and_bad_values_are_errors_naming_the_key():
         lsmstudy.simulate({"drive": {"kind": "plate"}})
     with pytest.raises(CaseError, match=r"drive\.velocity: expected a number"):
         lsmstudy.simulate({"drive": {"velocity": "fast"}})
-    with pytest.raises(CaseError, match=r"numerics: unknown section|unknown section"):
+    with pytest.raises(CaseError) as refused:
         lsmstudy.simulate({"numeric": {}})
+    assert str(refused.value) == "numeric: unknown section (did you mean 'numerics'?)"
 
 
 def dense_piston(**numerics):
