@@ -1,0 +1,185 @@
+"""The kernels as plain Python (NUMBA_DISABLE_JIT=1), and numba's on-disk cache under concurrency.
+
+Both run fresh Python processes: numba reads NUMBA_DISABLE_JIT and its cache folder when it is
+first imported, so neither can be changed inside this test process.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from helpers import TIMING
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# The kernel-level tests, cheap enough as Python: about 25 s in all on this 2-core machine
+# (measured one by one; the whole runs of test_dynamics and test_shielding take minutes each).
+# Node ids, not -k: a renamed test makes pytest fail ("not found") instead of silently
+# dropping it from the run.
+PURE_PYTHON_TESTS = [
+    "tests/test_bonds.py",
+    "tests/test_fracture.py",
+    "tests/test_dynamics.py::test_head_on_contact_exchanges_velocities_and_keeps_energy",
+    "tests/test_dynamics.py::test_time_step_above_the_stability_limit_is_refused_with_both_numbers",
+    # the whole time loop with contacts, friction and rotation: about 18 s as Python
+    "tests/test_dynamics.py::test_momentum_is_conserved_in_a_run_with_contacts_friction_and_rotation",
+]
+
+
+def run_python(args, env_changes, timeout, **kw):
+    env = dict(os.environ)
+    for k, v in env_changes.items():
+        if v is None:
+            env.pop(k, None)
+        else:
+            env[k] = v
+    # this checkout's lsmstudy, whatever the virtualenv has installed
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    return subprocess.run(
+        [sys.executable, *args],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        **kw,
+    )
+
+
+@pytest.mark.slow
+def test_kernel_tests_pass_with_the_jit_disabled():
+    no_jit = {"NUMBA_DISABLE_JIT": "1"}
+    # the switch does reach the kernels: they are plain Python functions, so coverage sees them
+    probe = run_python(
+        [
+            "-c",
+            "import inspect; from lsmstudy.kernels import bonds, contacts, integrate;"
+            "print(all(inspect.isfunction(m.__dict__[f]) for m, f in ("
+            "(bonds, 'accumulate_bond_forces'), (integrate, 'advance'),"
+            "(contacts, 'build_pairs'))))",
+        ],
+        no_jit,
+        timeout=60,
+    )
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.strip() == "True"
+
+    run = run_python(
+        ["-m", "pytest", "-q", "-p", "no:cacheprovider", *PURE_PYTHON_TESTS],
+        no_jit,
+        timeout=300,
+    )
+    tail = run.stdout[-3000:] + run.stderr[-2000:]
+    assert run.returncode == 0, tail
+    # each listed test ran: with test_bonds and test_fracture whole, at least 20
+    summary = run.stdout.strip().splitlines()[-1]
+    n_passed = int(summary.split(" passed")[0].split()[-1])
+    assert n_passed >= 20 and "skipped" not in summary, summary
+
+
+# the tiny scene of simulation.warm_up: it touches every kernel
+TINY_CASE = {
+    "sample": {"length": 60e-6, "width": 40e-6, "particle_diameter": 10e-6},
+    "drive": {"kind": "flyer", "thickness": 20e-6, "velocity": 10.0},
+    "numerics": {"end_time": 2e-9, "damping_ratio": 0.1, "rotation": True},
+    "outputs": {"n_probes": 1},
+}
+
+# Each process imports lsmstudy (no compiling yet: the kernels compile on first call), says it
+# is ready, waits for the go, then runs the tiny case and writes its dataset.
+CASE_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    import lsmstudy, lsmstudy.simulation
+    ready, go, out = map(Path, sys.argv[1:4])
+    ready.touch()
+    while not go.exists():
+        time.sleep(0.01)
+    lsmstudy.simulate({case!r}, threads=1).to_netcdf(out)
+    """
+).format(case=TINY_CASE)
+
+
+def start_case(tmp, name, cache_home):
+    env = dict(os.environ)
+    env.pop("NUMBA_CACHE_DIR", None)  # lsmstudy's own folder under XDG_CACHE_HOME
+    env.pop("NUMBA_DISABLE_JIT", None)
+    env["XDG_CACHE_HOME"] = str(cache_home)
+    env["LSMSTUDY_NUMBA_CACHE"] = "1"
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    args = [str(tmp / f"{name}.ready"), str(tmp / "go"), str(tmp / f"{name}.nc")]
+    return subprocess.Popen(
+        [sys.executable, "-c", CASE_SCRIPT, *args],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def finish(proc, timeout=600):
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+    assert proc.returncode == 0, err[-3000:]
+
+
+def physics(path):
+    with xr.open_dataset(path) as ds:
+        ds.load()
+    return ds
+
+
+@pytest.mark.slow
+def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from_it(tmp_path):
+    cache_home = tmp_path / "cache"
+    cache_home.mkdir()
+    procs = [start_case(tmp_path, name, cache_home) for name in ("a", "b")]
+    deadline = time.monotonic() + 120
+    while not all((tmp_path / f"{n}.ready").exists() for n in "ab"):
+        for p in procs:
+            if p.poll() is not None:
+                finish(p)  # it died before the go: show why
+        assert time.monotonic() < deadline, "the two processes did not start"
+        time.sleep(0.05)
+    cache_files = list(cache_home.rglob("*.nbi"))
+    assert not cache_files  # cold: nothing compiled before the go
+    (tmp_path / "go").touch()
+    for p in procs:
+        finish(p)
+
+    folders = list((cache_home / "lsmstudy" / "numba").iterdir())
+    assert len(folders) == 1, folders  # one folder, named by the kernels' source
+    index = list(folders[0].rglob("*.nbi"))
+    machine_code = {p: p.stat().st_mtime_ns for p in folders[0].rglob("*.nbc")}
+    assert index and machine_code, sorted(p.name for p in folders[0].rglob("*"))
+    assert (folders[0] / ".warm").exists()
+
+    third = start_case(tmp_path, "c", cache_home)
+    finish(third)
+
+    a, b, c = (physics(tmp_path / f"{n}.nc") for n in "abc")
+    for name in a.data_vars:
+        if name not in TIMING:
+            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+            np.testing.assert_array_equal(a[name].values, c[name].values, err_msg=name)
+    assert a.sizes["time"] > 2 and len(a.data_vars) > 10  # there is a record to compare
+    cold = min(float(a.compile_time), float(b.compile_time))
+    warm = float(c.compile_time)
+    # compiling takes tens of seconds; loading the cache a second or two
+    assert cold > 5.0, cold
+    assert warm < 0.25 * cold, (warm, cold)
+    # the third process only read the cache: it wrote no new machine code
+    assert {p: p.stat().st_mtime_ns for p in folders[0].rglob("*.nbc")} == machine_code
