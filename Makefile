@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-fast lint bench clean figures
+.PHONY: venv demo test test-fast lint bench clean figures keys
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -29,6 +29,10 @@ test-fast: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check lsmstudy tests benchmarks
 	$(BIN)/ruff format --check lsmstudy tests benchmarks
+
+# the key tables of README.md and docs/study-file.md, from lsmstudy.case.SCHEMA (rerun after a key changes)
+keys: $(STAMP)
+	$(BIN)/python -m lsmstudy.keys
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/kernel.py
