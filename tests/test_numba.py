@@ -54,23 +54,34 @@ def run_python(args, env_changes, timeout, **kw):
     )
 
 
+# How many of the kernel modules' own functions are numba dispatchers, and how many plain Python
+KERNEL_FUNCTIONS = """
+import importlib, inspect, pkgutil
+from numba.core.dispatcher import Dispatcher
+import lsmstudy.kernels as k
+names = [m.name for m in pkgutil.iter_modules(k.__path__)]
+mods = [importlib.import_module(f"lsmstudy.kernels.{name}") for name in names]
+own = [o for m in mods for o in vars(m).values() if getattr(o, "__module__", None) == m.__name__]
+print(sum(isinstance(o, Dispatcher) for o in own), sum(inspect.isfunction(o) for o in own))
+"""
+
+
+def kernel_functions(env_changes):
+    """(jitted, plain) counts of the kernel modules' functions in a fresh process."""
+    probe = run_python(["-c", KERNEL_FUNCTIONS], env_changes, timeout=60)
+    assert probe.returncode == 0, probe.stderr
+    jitted, plain = map(int, probe.stdout.split())
+    return jitted, plain
+
+
 @pytest.mark.slow
 def test_kernel_tests_pass_with_the_jit_disabled():
     no_jit = {"NUMBA_DISABLE_JIT": "1"}
     # the switch does reach the kernels: they are plain Python functions, so coverage sees them
-    probe = run_python(
-        [
-            "-c",
-            "import inspect; from lsmstudy.kernels import bonds, contacts, integrate;"
-            "print(all(inspect.isfunction(m.__dict__[f]) for m, f in ("
-            "(bonds, 'accumulate_bond_forces'), (integrate, 'advance'),"
-            "(contacts, 'build_pairs'))))",
-        ],
-        no_jit,
-        timeout=60,
-    )
-    assert probe.returncode == 0, probe.stderr
-    assert probe.stdout.strip() == "True"
+    jitted, _ = kernel_functions({"NUMBA_DISABLE_JIT": None})
+    assert jitted >= 5  # with the jit on, the probe does see dispatchers
+    jitted_off, plain_off = kernel_functions(no_jit)
+    assert jitted_off == 0 and plain_off >= jitted
 
     run = run_python(
         ["-m", "pytest", "-q", "-p", "no:cacheprovider", *PURE_PYTHON_TESTS],
