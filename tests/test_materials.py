@@ -1,13 +1,13 @@
 import math
 
 import pytest
-from helpers import ALUMINA
+from helpers import ALUMINA, D
 
 from lsmstudy.materials import Material, MaterialError, effective_constants, springs
 
 
 def test_alumina_springs_and_wave_speeds_match_model_reference():
-    s = springs(ALUMINA, 10e-6)
+    s = springs(ALUMINA, D)
     assert s.k_s / s.k_n == pytest.approx(0.120, abs=5e-4)
     assert s.c_l == pytest.approx(10.41e3, rel=1e-3)
     assert s.c_s == pytest.approx(6.24e3, rel=1e-3)
@@ -28,7 +28,7 @@ def test_mass_and_inertia():
 
 def test_lame_constants_give_back_effective_modulus_and_ratio():
     for plane in ("strain", "stress"):
-        s = springs(ALUMINA, 10e-6, plane)
+        s = springs(ALUMINA, D, plane)
         lam, mu = s.lame_lambda, s.lame_mu
         e2 = 4 * mu * (lam + mu) / (lam + 2 * mu)
         nu2 = lam / (lam + 2 * mu)
@@ -47,8 +47,8 @@ def test_plane_stress_uses_raw_constants():
 def test_poisson_ratio_beyond_the_lattice_is_refused_with_the_limit():
     glassy = Material("glassy", 2500.0, 70e9, 0.30, 10.0)
     with pytest.raises(MaterialError, match=r"nu' <= 1/3.*nu <= 1/4"):
-        springs(glassy, 10e-6)
+        springs(glassy, D)
     # the same material is fine in plane stress, where nu' = nu = 0.30 <= 1/3
-    assert springs(glassy, 10e-6, "stress").k_s > 0
+    assert springs(glassy, D, "stress").k_s > 0
     with pytest.raises(MaterialError, match=r"1/3 \(plane stress\)"):
-        springs(Material("rubber", 1000.0, 1e6, 0.45, 1.0), 1e-5, "stress")
+        springs(Material("rubber", 1000.0, 1e6, 0.45, 1.0), D, "stress")
