@@ -39,7 +39,7 @@ def make_simulation(rows: int, cols: int, rotation: bool) -> Simulation:
     sim = Simulation(build_scene(resolve_case(case)))
     lat = sim.scene.lattice
     # a pulse in the middle of the sample on top of the piston drive
-    sim.vx += 5.0 * np.exp(-0.5 * ((lat.x - lat.x.mean()) / (20 * D)) ** 2)
+    sim.vx[:] += 5.0 * np.exp(-0.5 * ((lat.x - lat.x.mean()) / (20 * D)) ** 2)
     sim.recompute_forces()
     return sim
 

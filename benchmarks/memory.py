@@ -16,6 +16,7 @@ import math
 import resource
 
 from lsmstudy.case import resolve_case
+from lsmstudy.diagnostics import end_state
 from lsmstudy.lattice import ROW_SPACING
 from lsmstudy.scene import build_scene
 from lsmstudy.simulation import Simulation, warm_up
@@ -52,7 +53,7 @@ def main() -> None:
     sim.recompute_forces()
     sim.advance(args.steps)
     sim.energies()
-    sim._final_diagnostics({}, {})
+    end_state(sim, {}, {})
     after = peak_rss_bytes()
     n = sim.scene.n_particles
     print(

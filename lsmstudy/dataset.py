@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .kernels.state import LEDGER
+
 # name: (dims, units, long_name)
 VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "time": (("time",), "s", "time since impact"),
@@ -26,13 +28,8 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
         "Pa",
         "mean virial stress sigma_xx in a 2d slab at the probe, compression positive",
     ),
-    "kinetic_energy": (("time",), "J m-1", "kinetic energy, translation and rotation"),
-    "strain_energy": (("time",), "J m-1", "strain energy of bonds and contacts"),
-    "fracture_energy": (("time",), "J m-1", "energy released by broken bonds"),
-    "friction_energy": (("time",), "J m-1", "energy dissipated by contact friction"),
-    "damping_energy": (("time",), "J m-1", "energy dissipated by bond dashpots"),
-    "absorbed_energy": (("time",), "J m-1", "energy absorbed by the rear dashpot"),
-    "drive_work": (("time",), "J m-1", "work done on the sample by the piston"),
+    # the energy ledger, in its declared order (kernels.state.LEDGER)
+    **{name: (("time",), "J m-1", long_name) for name, _, long_name in LEDGER},
     "energy_error": (
         ("time",),
         "1",

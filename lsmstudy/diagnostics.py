@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lattice import ROW_SPACING
+from .microstructure import polygon_areas
 
 
 @dataclass
@@ -145,3 +146,48 @@ def void_collapse_profile(void_depth, collapsed, edges):
     hit = np.bincount(slab, weights=collapsed.astype(float), minlength=n_slabs)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(total > 0, hit / np.maximum(total, 1), np.nan)
+
+
+def end_state(sim, data: dict, coords: dict) -> None:
+    """Damage profile, shielding, void collapse and the damage map of a Simulation's state."""
+    sc = sim.scene
+    lat = sc.lattice
+    h = ROW_SPACING * lat.d
+    first = -lat.row_start * lat.n_cols  # lattice index of target site 0
+    broken = sim.state != 1
+    edges = slab_edges(sc.n_target_rows, sc.bin_rows, h, sc.length)
+    # per row of the whole lattice (flyer rows first), then the target's rows alone
+    initial = bonds_per_row(sim.target_bond, lat.n_rows, lat.n_cols)
+    gone = bonds_per_row(sim.target_bond & broken, lat.n_rows, lat.n_cols)
+    first_row = -lat.row_start
+    profile = damage_profile(initial[first_row:], gone[first_row:], sc.bin_rows)
+    coords["depth"] = 0.5 * (edges[:-1] + edges[1:])
+    data["damage_profile"] = profile
+    damaged, shielded = contiguous_depths(profile, edges, sc.severe_damage)
+    data["damaged_depth"] = damaged
+    data["shielded_depth"] = shielded
+    pd = particle_damage(lat.n_particles, lat.bond_i, lat.bond_j, sim.target_bond, broken)
+    keep = np.flatnonzero(sc.is_target)
+    data["particle_depth"] = lat.x[keep].astype(np.float32)
+    data["particle_y"] = lat.y[keep].astype(np.float32)
+    data["particle_damage"] = pd[keep].astype(np.float32)
+    micro = sc.microstructure
+    voids = micro.voids if micro is not None else None
+    data["measured_porosity"] = voids.porosity if voids is not None else 0.0
+    n_voids = voids.n_voids if voids is not None else 0
+    data["n_voids"] = n_voids
+    if n_voids:
+        rim = voids.rim + first
+        a0 = polygon_areas(lat.x, lat.y, rim, voids.rim_start, lat.width)
+        a = polygon_areas(sim.x, sim.y, rim, voids.rim_start, lat.width)
+        ratio = a / a0
+        collapsed = ratio < sc.collapse_ratio
+        coords["void"] = np.arange(n_voids)
+        data["void_area_ratio"] = ratio
+        data["void_depth"] = voids.centre_x
+        data["void_size"] = voids.diameter
+        data["void_collapse_profile"] = void_collapse_profile(voids.centre_x, collapsed, edges)
+        data["collapsed_void_fraction"] = float(np.mean(collapsed))
+    else:
+        data["void_collapse_profile"] = np.full(profile.size, np.nan)
+        data["collapsed_void_fraction"] = float("nan")

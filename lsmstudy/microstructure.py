@@ -239,3 +239,44 @@ def weibull_factors(modulus: float, n: int, rng: np.random.Generator) -> np.ndar
     """Weibull factors of modulus m with mean 1: (-ln U)^(1/m) / Gamma(1 + 1/m)."""
     u = rng.random(n)
     return (-np.log1p(-u)) ** (1.0 / modulus) / math.gamma(1.0 + 1.0 / modulus)
+
+
+@dataclass
+class Microstructure:
+    """What the seed drew: voids (or None), grain of each site (or None), bond factors."""
+
+    first_target: int  # lattice index of target site 0
+    present: np.ndarray  # [n] bool
+    bond_factor: np.ndarray | None  # [3n] factor on E_b (grain boundaries, Weibull)
+    voids: Voids | None = None
+    grain: np.ndarray | None = None  # [n] int32, -1 in the flyer
+    boundary_bonds: int = 0
+
+
+def build_microstructure(case, n_rows, n_cols, d, first_target, lat) -> Microstructure:
+    """Voids, grains and disorder of the target, from the case's seed."""
+    n = lat.n_particles
+    rng_voids, rng_grains, rng_weibull = streams(case["seed"])
+    present = np.ones(n, bool)
+    factor = None
+    voids = grain = None
+    n_boundary = 0
+    v = case["voids"]
+    if v["porosity"] > 0:
+        voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, d, rng_voids)
+        present[first_target:] = ~voids.removed
+    i, j = lat.bond_i, lat.bond_j
+    in_target = (i >= first_target) & (j >= first_target)
+    g = case["grains"]
+    if g["size"] > 0:
+        grain = np.full(n, -1, np.int32)
+        grain[first_target:] = grain_ids(g["size"], n_rows, n_cols, d, rng_grains)
+        boundary = in_target & lat.bond_exists & (grain[i] != grain[j])
+        n_boundary = int(np.count_nonzero(boundary & present[i] & present[j]))
+        factor = np.ones(lat.n_slots)
+        factor[boundary] = g["boundary_strength"]
+    m = case["fracture"]["weibull_modulus"]
+    if m > 0:
+        factor = np.ones(lat.n_slots) if factor is None else factor
+        factor[in_target] *= weibull_factors(m, int(np.count_nonzero(in_target)), rng_weibull)
+    return Microstructure(first_target, present, factor, voids, grain, n_boundary)

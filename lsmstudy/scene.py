@@ -8,14 +8,14 @@ t = 0 with no bond across the face. A piston instead moves row 0 at constant vel
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .case import AUTO, CaseError
 from .lattice import ROW_SPACING, Lattice, coordination, row_chunks, triangular_lattice
 from .materials import Material, Springs, resolve_material, springs
-from .microstructure import Voids, grain_ids, place_voids, streams, weibull_factors
+from .microstructure import Microstructure, build_microstructure, place_voids, streams
 from .stability import max_time_step_factor
 
 
@@ -23,9 +23,14 @@ class TimeStepError(CaseError):
     """A time-step factor above the lattice's stability limit."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class Scene:
-    """Everything one case needs to run. Per-particle arrays are [n], per-slot [3n]."""
+    """Everything one case needs to run, every "auto" resolved: the only reader of the case.
+
+    Per-particle arrays are [n], per-slot [3n]. Frozen: a variant of a scene is made with
+    ``dataclasses.replace(scene, dt=...)`` (or through ``assemble_scene``'s overrides), never by
+    editing one that a Simulation may hold.
+    """
 
     case: dict
     material: Material
@@ -55,12 +60,44 @@ class Scene:
     gamma: float
     friction_velocity: float
     rear_impedance: float
+    piston_velocity: float  # the drive velocity (m/s), which the piston books its work with
+    contact_skin: float  # m
+    energy_tolerance: float
+    n_probes: int
+    bin_rows: int
+    severe_damage: float
+    collapse_ratio: float
     microstructure: Microstructure | None = None
-    extra: dict = field(default_factory=dict)
 
     @property
     def n_particles(self) -> int:
         return self.lattice.n_particles
+
+    def used(self) -> dict:
+        """What the run used where the case says "auto" or gives a derived value (for the
+        dataset's attributes, ``used.*``)."""
+        return {
+            "numerics.rotation": "true" if self.rotation else "false",
+            "numerics.contacts": "true" if self.contacts else "false",
+            "numerics.fracture": "true" if self.fracture else "false",
+            "numerics.time_step": self.dt,
+            "numerics.time_step_factor": self.time_step_factor,
+            "numerics.max_time_step_factor": self.max_time_step_factor,
+            "numerics.end_time": self.end_time,
+            "numerics.friction_velocity": self.friction_velocity,
+            "numerics.damping_coefficient": self.gamma,
+            "numerics.contact_skin": self.contact_skin,
+            "numerics.energy_tolerance": self.energy_tolerance,
+            "outputs.output_interval": self.output_interval,
+            "material.density": self.material.density,
+            "material.youngs_modulus": self.material.youngs_modulus,
+            "material.poisson_ratio": self.material.poisson_ratio,
+            "material.fracture_energy": self.material.fracture_energy,
+            "material.friction_coefficient": self.material.friction_coefficient,
+            "springs.normal_stiffness": self.springs.k_n,
+            "springs.shear_stiffness": self.springs.k_s,
+            "springs.mass": self.springs.mass,
+        }
 
 
 def _is_uniform_in_y(case: dict) -> bool:
@@ -194,50 +231,9 @@ def build_scene(case: dict) -> Scene:
         n_flyer * h,
         present=micro.present,
         bond_factor=micro.bond_factor,
+        microstructure=micro,
     )
-    scene.microstructure = micro
     return scene
-
-
-@dataclass
-class Microstructure:
-    """What the seed drew: voids (or None), grain of each site (or None), bond factors."""
-
-    first_target: int  # lattice index of target site 0
-    present: np.ndarray  # [n] bool
-    bond_factor: np.ndarray | None  # [3n] factor on E_b (grain boundaries, Weibull)
-    voids: Voids | None = None
-    grain: np.ndarray | None = None  # [n] int32, -1 in the flyer
-    boundary_bonds: int = 0
-
-
-def build_microstructure(case, n_rows, n_cols, d, first_target, lat) -> Microstructure:
-    """Voids, grains and disorder of the target, from the case's seed."""
-    n = lat.n_particles
-    rng_voids, rng_grains, rng_weibull = streams(case["seed"])
-    present = np.ones(n, bool)
-    factor = None
-    voids = grain = None
-    n_boundary = 0
-    v = case["voids"]
-    if v["porosity"] > 0:
-        voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, d, rng_voids)
-        present[first_target:] = ~voids.removed
-    i, j = lat.bond_i, lat.bond_j
-    in_target = (i >= first_target) & (j >= first_target)
-    g = case["grains"]
-    if g["size"] > 0:
-        grain = np.full(n, -1, np.int32)
-        grain[first_target:] = grain_ids(g["size"], n_rows, n_cols, d, rng_grains)
-        boundary = in_target & lat.bond_exists & (grain[i] != grain[j])
-        n_boundary = int(np.count_nonzero(boundary & present[i] & present[j]))
-        factor = np.ones(lat.n_slots)
-        factor[boundary] = g["boundary_strength"]
-    m = case["fracture"]["weibull_modulus"]
-    if m > 0:
-        factor = np.ones(lat.n_slots) if factor is None else factor
-        factor[in_target] *= weibull_factors(m, int(np.count_nonzero(in_target)), rng_weibull)
-    return Microstructure(first_target, present, factor, voids, grain, n_boundary)
 
 
 def assemble_scene(
@@ -256,11 +252,14 @@ def assemble_scene(
     flyer_length: float,
     present: np.ndarray | None = None,
     bond_factor: np.ndarray | None = None,
+    microstructure: Microstructure | None = None,
+    **overrides,
 ) -> Scene:
     """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
 
     ``build_scene`` calls this for the plate impact; tests call it for other set-ups (two
-    particles, a pulse in a strip).
+    particles, a pulse in a strip). ``overrides`` replace resolved fields by name (``dt=...``,
+    ``friction_velocity=...``): the way a test bypasses a guard on purpose.
     """
     n = lat.n_particles
     d = spr.d
@@ -288,8 +287,8 @@ def assemble_scene(
         v_eps = 0.05 * drv["velocity"]
     gamma = 2.0 * num["damping_ratio"] * math.sqrt(spr.k_n * spr.mass / 2.0)
     rear_impedance = mat.density * spr.c_l * d if s["rear"] == "absorbing" else 0.0
-
-    return Scene(
+    out = case["outputs"]
+    fields = dict(
         case=case,
         material=mat,
         springs=spr,
@@ -318,4 +317,17 @@ def assemble_scene(
         gamma=gamma,
         friction_velocity=float(v_eps),
         rear_impedance=rear_impedance,
+        piston_velocity=float(drv["velocity"]),
+        contact_skin=float(num["contact_skin"]) * d,
+        energy_tolerance=float(num["energy_tolerance"]),
+        n_probes=int(out["n_probes"]),
+        bin_rows=int(out["bin_rows"]),
+        severe_damage=float(out["severe_damage"]),
+        collapse_ratio=float(out["collapse_ratio"]),
+        microstructure=microstructure,
     )
+    unknown = set(overrides) - set(fields)
+    if unknown:
+        raise TypeError(f"no scene field {', '.join(sorted(unknown))}")
+    fields.update(overrides)
+    return Scene(**fields)

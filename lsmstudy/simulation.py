@@ -1,8 +1,9 @@
-"""The time loop: one case from its initial state to a dataset (MODEL.md sections 7 and 8).
+"""The time loop: one case from its initial state to its outputs (MODEL.md sections 7 and 8).
 
 ``simulate(case)`` resolves the case, builds the scene, runs it and returns an xarray Dataset.
-The loop itself runs in numba (``kernels.integrate.advance``), called once per output sample;
-outputs, the validity guard and progress live here.
+``Simulation`` holds the state (the bundles of ``kernels.state``) and runs the compiled loop
+(``kernels.integrate.advance``) between output samples; the samples are taken by
+``recorder.Recorder`` and the end state is read by ``diagnostics.end_state``.
 """
 
 from __future__ import annotations
@@ -16,20 +17,22 @@ import numpy as np
 
 from . import __version__
 from .case import resolve_case
-from .diagnostics import (
-    bonds_per_row,
-    contiguous_depths,
-    damage_profile,
-    free_surface_velocity,
-    make_probes,
-    particle_damage,
-    probe_velocity,
-    pullback,
-    slab_edges,
-    void_collapse_profile,
+from .kernels.state import (
+    ACC_CONTACT,
+    BOOKED,
+    N_ACC,
+    N_COUNTS,
+    N_PAIRS,
+    N_REBUILDS,
+    NEEDED,
+    REBUILD,
+    Books,
+    Boundary,
+    Constants,
+    Contacts,
+    Particles,
+    Slots,
 )
-from .lattice import ROW_SPACING
-from .microstructure import polygon_areas
 from .scene import Scene, build_scene
 
 
@@ -70,212 +73,205 @@ def warm_up() -> float:
     return _COMPILE_TIME[0]
 
 
+def _grown(a: np.ndarray, size: int) -> np.ndarray:
+    out = np.zeros(size, a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
 class Simulation:
-    """The state of one running case (structure of arrays) and its time loop."""
+    """The state of one running case and its time loop.
+
+    ``particles``, ``slots``, ``contacts``, ``constants``, ``boundary`` and ``books`` are the
+    bundles the kernels take (``kernels.state``); ``x``, ``vx``, ... name their arrays.
+    """
 
     def __init__(self, scene: Scene, threads: int | None = None):
-        from .kernels.integrate import N_ACC
-
         self.scene = scene
         self.threads = threads
         lat = scene.lattice
+        sp = scene.springs
         n = lat.n_particles
-        self.x = lat.x.copy()
-        self.y = lat.y.copy()
-        self.th = np.zeros(n)
-        self.vx = scene.velocity0[:, 0].copy()
-        self.vy = scene.velocity0[:, 1].copy()
-        self.om = np.zeros(n)
-        self.fx = np.zeros(n)
-        self.fy = np.zeros(n)
-        self.tq = np.zeros(n)
-        self.state = scene.bond_state.copy()
-        # candidates for contact: present particles short of a full set of six bonds
-        self.is_cand = scene.present & (scene.coordination < 6)
-        self.cand = np.zeros(n, np.int64)
-        first = np.flatnonzero(self.is_cand)
-        self.cand[: first.size] = first
-        self.counts = np.array([first.size, -1, 0], np.int64)
-        self.ref_x = self.x.copy()
-        self.ref_y = self.y.copy()
-        cap = 4 * first.size + 64
-        self.pair_i = np.zeros(cap, np.int64)
-        self.pair_j = np.zeros(cap, np.int64)
-        self.pair_ft = np.zeros(cap)
-        self.acc = np.zeros(N_ACC)
-        n_chunks = scene.chunk_rows.size - 1
-        self.chunk_fracture = np.zeros(n_chunks)
-        self.chunk_breaks = np.zeros(n_chunks, np.int64)
-        self.time = 0.0
-        self.step = 0
-        i = lat.bond_i
-        self.target_bond = (self.state == 1) & scene.is_target[i] & scene.is_target[lat.bond_j]
-        self.n_target_bonds0 = int(np.count_nonzero(self.target_bond))
-        self.n_bonds0 = int(np.count_nonzero(self.state == 1))
-
-    @property
-    def skin(self) -> float:
-        return float(self.scene.case["numerics"]["contact_skin"]) * self.scene.springs.d
-
-    def _particle_args(self) -> tuple:
-        """(x, y, theta, v_x, v_y, omega, f_x, f_y, tau), in the kernels' order."""
-        return (self.x, self.y, self.th, self.vx, self.vy, self.om, self.fx, self.fy, self.tq)
-
-    def _lattice_args(self):
-        lat = self.scene.lattice
-        return (
-            lat.row_start,
-            lat.n_rows,
-            lat.n_cols,
-            self.scene.chunk_rows,
+        z = np.zeros
+        self.particles = Particles(
+            lat.x.copy(),
+            lat.y.copy(),
+            z(n),
+            scene.velocity0[:, 0].copy(),
+            scene.velocity0[:, 1].copy(),
+            z(n),
+            z(n),
+            z(n),
+            z(n),
+            scene.inv_mass,
+        )
+        state = scene.bond_state.copy()
+        self.slots = Slots(
+            int(lat.row_start),
+            int(lat.n_rows),
+            int(lat.n_cols),
+            scene.chunk_rows,
             lat.bond_j,
             lat.bond_image,
-            self.state,
-            self.scene.bond_energy_limit,
+            state,
+            scene.bond_energy_limit,
         )
+        # candidates for contact: present particles short of a full set of six bonds
+        is_cand = scene.present & (scene.coordination < 6)
+        cand = z(n, np.int64)
+        first = np.flatnonzero(is_cand)
+        cand[: first.size] = first
+        counts = z(N_COUNTS, np.int64)
+        counts[0] = first.size
+        counts[REBUILD] = 1
+        cap = 4 * first.size + 64
+        self.contacts = Contacts(
+            is_cand,
+            cand,
+            lat.x.copy(),
+            lat.y.copy(),
+            z(cap, np.int64),
+            z(cap, np.int64),
+            z(cap),
+            counts,
+        )
+        self.constants = Constants(
+            float(scene.dt),
+            float(sp.k_n),
+            float(sp.k_s),
+            float(sp.d),
+            float(sp.mass),
+            float(sp.inertia),
+            float(lat.width),
+            float(scene.gamma),
+            float(scene.material.friction_coefficient),
+            float(scene.friction_velocity),
+            float(scene.contact_skin),
+            float(scene.rear_impedance),
+            float(scene.piston_velocity),
+        )
+        self.boundary = Boundary(
+            np.asarray(scene.piston_idx, np.int64), np.asarray(scene.rear_idx, np.int64)
+        )
+        n_chunks = scene.chunk_rows.size - 1
+        self.books = Books(z(N_ACC), z(n_chunks), z(n_chunks, np.int64))
+        self.time = 0.0
+        self.step = 0
+        self.target_bond = (state == 1) & scene.is_target[lat.bond_i] & scene.is_target[lat.bond_j]
+        self.n_target_bonds0 = int(np.count_nonzero(self.target_bond))
+        self.n_bonds0 = int(np.count_nonzero(state == 1))
+
+    # the arrays by name
+    x = property(lambda self: self.particles.x)
+    y = property(lambda self: self.particles.y)
+    th = property(lambda self: self.particles.theta)
+    vx = property(lambda self: self.particles.vx)
+    vy = property(lambda self: self.particles.vy)
+    om = property(lambda self: self.particles.omega)
+    fx = property(lambda self: self.particles.fx)
+    fy = property(lambda self: self.particles.fy)
+    tq = property(lambda self: self.particles.tau)
+    state = property(lambda self: self.slots.state)
+    acc = property(lambda self: self.books.acc)
+    counts = property(lambda self: self.contacts.counts)
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.contacts.counts[N_PAIRS])
+
+    @property
+    def n_rebuilds(self) -> int:
+        return int(self.contacts.counts[N_REBUILDS])
+
+    def _grow_pairs(self) -> None:
+        """Give the pair buffers the room the loop asked for (counts[NEEDED]), and some."""
+        c = self.contacts
+        size = 2 * int(c.counts[NEEDED]) + 64
+        self.contacts = c._replace(
+            pair_i=_grown(c.pair_i, size),
+            pair_j=_grown(c.pair_j, size),
+            pair_ft=_grown(c.pair_ft, size),
+        )
+        self.contacts.counts[NEEDED] = 0
 
     def recompute_forces(self) -> None:
         """Forces of the present state (the start of a run, or after editing the state)."""
         _, _, integ = _kernels()
-        sc, sp = self.scene, self.scene.springs
-        lat = sc.lattice
+        sc = self.scene
         if sc.contacts:
-            self.pair_i, self.pair_j, self.pair_ft = integ.rebuild_pairs(
-                self.cand,
-                self.counts,
-                self.x,
-                self.y,
-                lat.width,
-                sp.d + self.skin,
-                lat.bond_j,
-                self.state,
-                self.pair_i,
-                self.pair_j,
-                self.pair_ft,
-                self.ref_x,
-                self.ref_y,
-            )
+            self.contacts.counts[REBUILD] = 1
+            while not integ.rebuild_pairs(
+                self.contacts, self.particles, self.slots, self.constants
+            ):
+                self._grow_pairs()
         integ.recompute_forces(
-            *self._particle_args(),
-            *self._lattice_args(),
-            self.counts,
-            self.pair_i,
-            self.pair_j,
-            self.pair_ft,
-            sc.rear_idx,
-            sp.k_n,
-            sp.k_s,
-            sp.d,
-            lat.width,
-            sc.gamma,
+            self.particles,
+            self.slots,
+            self.contacts,
+            self.constants,
+            self.boundary,
+            self.books,
             sc.rotation,
             sc.contacts,
-            sc.material.friction_coefficient,
-            sc.friction_velocity,
-            sp.mass,
-            sc.dt,
-            sc.rear_impedance,
         )
-        if sc.piston_idx.size:
-            self.acc[7] = -float(self.fx[sc.piston_idx].sum())
 
     def advance(self, n_steps: int) -> None:
+        """n_steps steps of the compiled loop, growing the pair buffers when it asks."""
         _, _, integ = _kernels()
-        sc, sp = self.scene, self.scene.springs
-        lat = sc.lattice
-        self.pair_i, self.pair_j, self.pair_ft = integ.advance(
-            n_steps,
-            sc.dt,
-            *self._particle_args(),
-            sc.inv_mass,
-            *self._lattice_args(),
-            self.is_cand,
-            self.cand,
-            self.counts,
-            self.ref_x,
-            self.ref_y,
-            self.pair_i,
-            self.pair_j,
-            self.pair_ft,
-            sc.piston_idx,
-            sc.rear_idx,
-            self.acc,
-            self.chunk_fracture,
-            self.chunk_breaks,
-            sp.k_n,
-            sp.k_s,
-            sp.d,
-            sp.mass,
-            sp.inertia,
-            lat.width,
-            sc.gamma,
-            sc.rotation,
-            sc.fracture,
-            sc.contacts,
-            sc.material.friction_coefficient,
-            sc.friction_velocity,
-            self.skin,
-            sc.rear_impedance,
-            sc.case["drive"]["velocity"],
-        )
+        sc = self.scene
+        done = 0
+        while done < n_steps:
+            done += integ.advance(
+                n_steps - done,
+                self.particles,
+                self.slots,
+                self.contacts,
+                self.constants,
+                self.boundary,
+                self.books,
+                sc.rotation,
+                sc.fracture,
+                sc.contacts,
+            )
+            if self.contacts.counts[NEEDED] > 0:
+                self._grow_pairs()
         self.step += n_steps
         self.time = self.step * sc.dt
 
-    # -- diagnostics ----------------------------------------------------------------------
+    # -- what the state holds ---------------------------------------------------------------
     def kinetic_energy(self) -> float:
         _, _, integ = _kernels()
-        sp = self.scene.springs
-        return float(
-            integ.kinetic_energy(
-                self.vx, self.vy, self.om, sp.mass, sp.inertia, self.scene.rotation
-            )
-        )
-
-    def _bond_args(self) -> tuple:
-        """(bond_j, bond_image, state, x, y, theta, k_n, k_s, d, width, rotation) for the
-        scalar bond kernels (energy, virial)."""
-        sc, sp = self.scene, self.scene.springs
-        lat = sc.lattice
-        return (
-            lat.bond_j,
-            lat.bond_image,
-            self.state,
-            self.x,
-            self.y,
-            self.th,
-            sp.k_n,
-            sp.k_s,
-            sp.d,
-            lat.width,
-            sc.rotation,
-        )
+        return float(integ.kinetic_energy(self.particles, self.constants, self.scene.rotation))
 
     def strain_energy(self) -> float:
         """Bonds and contacts (the contact part as of the last force evaluation)."""
         bonds, _, _ = _kernels()
-        u = bonds.bond_energy(*self._bond_args())
-        return float(u + self.acc[6])
+        u = bonds.bond_energy(self.slots, self.particles, self.constants, self.scene.rotation)
+        return float(u + self.books.acc[ACC_CONTACT])
+
+    def energies(self) -> dict[str, float]:
+        """The ledger's terms (``kernels.state.LEDGER``) now."""
+        out = {"kinetic_energy": self.kinetic_energy(), "strain_energy": self.strain_energy()}
+        for index, name in enumerate(BOOKED):
+            out[name] = float(self.books.acc[index])
+        return out
 
     def probe_stress(self, probes) -> np.ndarray:
         bonds, contacts, _ = _kernels()
-        sc, sp = self.scene, self.scene.springs
-        lat = sc.lattice
+        sc = self.scene
         out = np.zeros(probes.depth.size)
         for q in range(probes.depth.size):
-            out[q] = bonds.bond_virial_xx(probes.bonds[q], probes.weights[q], *self._bond_args())
-        if sc.contacts and self.counts[1] > 0:
+            out[q] = bonds.bond_virial_xx(
+                probes.bonds[q],
+                probes.weights[q],
+                self.slots,
+                self.particles,
+                self.constants,
+                sc.rotation,
+            )
+        if sc.contacts and self.n_pairs > 0:
             out += contacts.contact_virial_xx(
-                self.counts[1],
-                self.pair_i,
-                self.pair_j,
-                self.pair_ft,
-                probes.slab,
-                probes.depth.size,
-                self.x,
-                self.y,
-                sp.k_n,
-                sp.d,
-                lat.width,
+                self.contacts, self.particles, self.constants, probes.slab, probes.depth.size
             )
         n_members = np.array([m.size for m in probes.members])
         return -out / (probes.area * n_members)
@@ -286,94 +282,43 @@ class Simulation:
         broken = np.count_nonzero((self.state != 1) & self.target_bond)
         return broken / self.n_target_bonds0
 
-    def energies(self) -> dict[str, float]:
-        a = self.acc
-        return {
-            "kinetic_energy": self.kinetic_energy(),
-            "strain_energy": self.strain_energy(),
-            "fracture_energy": float(a[0]),
-            "friction_energy": float(a[1]),
-            "damping_energy": float(a[2]),
-            "absorbed_energy": float(a[3]),
-            "drive_work": float(a[4]),
-        }
+    def min_separation(self) -> float:
+        """Smallest centre distance over intact bonds and contact pairs (m)."""
+        _, contacts, _ = _kernels()
+        return float(
+            contacts.min_separation(self.slots, self.contacts, self.particles, self.constants.width)
+        )
 
-    # -- the run --------------------------------------------------------------------------
+    # -- the run ----------------------------------------------------------------------------
     def run(
         self, progress: Callable[[float], None] | None = None, energy_tolerance: float | None = None
     ) -> dict[str, Any]:
         """Run to the scene's end time; returns the arrays for the dataset."""
-        import numba
+        from .diagnostics import end_state, pullback
+        from .recorder import Recorder
 
         sc = self.scene
-        if self.threads:
-            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         t_start = _time.perf_counter()
         if energy_tolerance is None:
-            energy_tolerance = sc.case["numerics"]["energy_tolerance"]
-        n_probes = sc.case["outputs"]["n_probes"]
-        probes = make_probes(sc, n_probes) if n_probes > 0 else None
+            energy_tolerance = sc.energy_tolerance
+        recorder = Recorder(self)
         steps_per_out = max(1, round(sc.output_interval / sc.dt))
         n_steps = math.ceil(sc.end_time / sc.dt - 1e-9)
         n_out = n_steps // steps_per_out + 1
-        rec: dict[str, list] = {
-            k: []
-            for k in (
-                "time",
-                "free_surface_velocity",
-                "kinetic_energy",
-                "strain_energy",
-                "fracture_energy",
-                "friction_energy",
-                "damping_energy",
-                "absorbed_energy",
-                "drive_work",
-                "energy_error",
-                "damage_fraction",
-            )
-        }
-        pv, ps = [], []
-        self.recompute_forces()
-        e0 = None
-        e_scale = 0.0
         loop_time = 0.0
-        for k in range(n_out):
-            if k > 0:
-                t0 = _time.perf_counter()
-                self.advance(steps_per_out)
-                loop_time += _time.perf_counter() - t0
-            en = self.energies()
-            total = (
-                en["kinetic_energy"]
-                + en["strain_energy"]
-                + en["fracture_energy"]
-                + en["friction_energy"]
-                + en["damping_energy"]
-                + en["absorbed_energy"]
-            )
-            if e0 is None:
-                e0 = total
-            e_scale = max(e_scale, e0 + en["drive_work"], 1e-300)
-            err = abs(total - e0 - en["drive_work"]) / e_scale
-            rec["time"].append(self.time)
-            rec["free_surface_velocity"].append(free_surface_velocity(self.vx, sc.rear_idx))
-            for key, value in en.items():
-                rec[key].append(value)
-            rec["energy_error"].append(err)
-            rec["damage_fraction"].append(self.damage_fraction())
-            if probes is not None:
-                pv.append(probe_velocity(self.vx, probes))
-                ps.append(self.probe_stress(probes))
-            self.check_validity(err, energy_tolerance)
-            if progress is not None:
-                progress(self.time / sc.end_time)
-        data = {k: np.array(v) for k, v in rec.items() if k != "time"}
-        coords = {"time": np.array(rec["time"])}
-        if probes is not None:
-            data["probe_velocity"] = np.array(pv).T
-            data["probe_stress"] = np.array(ps).T
-            coords["probe"] = probes.depth
-        self._final_diagnostics(data, coords)
+        with _numba_threads(self.threads):
+            self.recompute_forces()
+            for k in range(n_out):
+                if k > 0:
+                    t0 = _time.perf_counter()
+                    self.advance(steps_per_out)
+                    loop_time += _time.perf_counter() - t0
+                err = recorder.sample(self)
+                self.check_validity(err, energy_tolerance)
+                if progress is not None:
+                    progress(self.time / sc.end_time)
+        data, coords = recorder.arrays()
+        end_state(self, data, coords)
         du, sigma = pullback(
             coords["time"], data["free_surface_velocity"], sc.material.density * sc.springs.c_l
         )
@@ -394,7 +339,7 @@ class Simulation:
                 "flyer_thickness": sc.flyer_length,
                 "longitudinal_wave_speed": sc.springs.c_l,
                 "shear_wave_speed": sc.springs.c_s,
-                "n_contact_rebuilds": int(self.counts[2]),
+                "n_contact_rebuilds": self.n_rebuilds,
                 "pullback_velocity": du,
                 "spall_strength": sigma,
                 "max_energy_error": float(np.max(data["energy_error"])),
@@ -402,55 +347,9 @@ class Simulation:
         )
         return {"data": data, "coords": coords}
 
-    def _final_diagnostics(self, data: dict, coords: dict) -> None:
-        """Damage profile, shielding, void collapse and the damage map, at the end."""
-        sc = self.scene
-        lat = sc.lattice
-        out = sc.case["outputs"]
-        h = ROW_SPACING * lat.d
-        first = -lat.row_start * lat.n_cols  # lattice index of target site 0
-        broken = self.state != 1
-        edges = slab_edges(sc.n_target_rows, out["bin_rows"], h, sc.length)
-        # per row of the whole lattice (flyer rows first), then the target's rows alone
-        initial = bonds_per_row(self.target_bond, lat.n_rows, lat.n_cols)
-        gone = bonds_per_row(self.target_bond & broken, lat.n_rows, lat.n_cols)
-        first_row = -lat.row_start
-        profile = damage_profile(initial[first_row:], gone[first_row:], out["bin_rows"])
-        coords["depth"] = 0.5 * (edges[:-1] + edges[1:])
-        data["damage_profile"] = profile
-        damaged, shielded = contiguous_depths(profile, edges, out["severe_damage"])
-        data["damaged_depth"] = damaged
-        data["shielded_depth"] = shielded
-        pd = particle_damage(lat.n_particles, lat.bond_i, lat.bond_j, self.target_bond, broken)
-        keep = np.flatnonzero(sc.is_target)
-        data["particle_depth"] = lat.x[keep].astype(np.float32)
-        data["particle_y"] = lat.y[keep].astype(np.float32)
-        data["particle_damage"] = pd[keep].astype(np.float32)
-        micro = sc.microstructure
-        voids = micro.voids if micro is not None else None
-        data["measured_porosity"] = voids.porosity if voids is not None else 0.0
-        n_voids = voids.n_voids if voids is not None else 0
-        data["n_voids"] = n_voids
-        if n_voids:
-            rim = voids.rim + first
-            a0 = polygon_areas(lat.x, lat.y, rim, voids.rim_start, lat.width)
-            a = polygon_areas(self.x, self.y, rim, voids.rim_start, lat.width)
-            ratio = a / a0
-            collapsed = ratio < out["collapse_ratio"]
-            coords["void"] = np.arange(n_voids)
-            data["void_area_ratio"] = ratio
-            data["void_depth"] = voids.centre_x
-            data["void_size"] = voids.diameter
-            data["void_collapse_profile"] = void_collapse_profile(voids.centre_x, collapsed, edges)
-            data["collapsed_void_fraction"] = float(np.mean(collapsed))
-        else:
-            data["void_collapse_profile"] = np.full(profile.size, np.nan)
-            data["collapsed_void_fraction"] = float("nan")
-
     def check_validity(self, energy_error: float, tolerance: float) -> None:
         """Stop with a ModelValidityError where the numbers no longer mean anything."""
-        sc = self.scene
-        d = sc.springs.d
+        d = self.scene.springs.d
         if not (
             np.all(np.isfinite(self.x))
             and np.all(np.isfinite(self.vx))
@@ -482,24 +381,26 @@ class Simulation:
                 self.time,
             )
 
-    def min_separation(self) -> float:
-        """Smallest centre distance over intact bonds and contact pairs (m)."""
-        _, contacts, _ = _kernels()
-        sc = self.scene
-        lat = sc.lattice
-        return float(
-            contacts.min_separation(
-                lat.bond_j,
-                lat.bond_image,
-                self.state,
-                self.x,
-                self.y,
-                lat.width,
-                int(self.counts[1]),
-                self.pair_i,
-                self.pair_j,
-            )
-        )
+
+class _numba_threads:
+    """Run with numba on ``threads`` threads and give the process back its own count."""
+
+    def __init__(self, threads: int | None):
+        self.threads = threads
+        self.saved: int | None = None
+
+    def __enter__(self):
+        if self.threads:
+            import numba
+
+            self.saved = numba.get_num_threads()
+            numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            import numba
+
+            numba.set_num_threads(self.saved)
 
 
 def run_case(
@@ -527,6 +428,7 @@ def run_case(
         "end_time": scene.end_time,
         "output_interval": scene.output_interval,
         "status": "ok",
+        **{f"used.{key}": value for key, value in scene.used().items()},
     }
     return out
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from lsmstudy.case import resolve_case
+from lsmstudy.kernels.state import N_ACC, Books, Constants, Particles, Slots
 from lsmstudy.materials import PRESETS, springs
 from lsmstudy.scene import assemble_scene
 from lsmstudy.simulation import Simulation
@@ -35,34 +36,49 @@ def bond_kernel(lat, x, y, th, spr, rotation=True, state=None, e_break=None):
     fracture = e_break is not None
     limit = np.full(lat.n_slots, np.inf) if not fracture else np.asarray(e_break, float)
     frac = np.zeros(chunks.size - 1)
+    n_chunks = chunks.size - 1
     accumulate_bond_forces(
+        slots(lat, state, limit),
+        particles(x, y, th, fx, fy, tq),
+        constants(spr, lat.width),
+        Books(np.zeros(N_ACC), frac, np.zeros(n_chunks, np.int64)),
+        rotation,
+        fracture,
+    )
+    return fx, fy, tq, state, float(frac.sum())
+
+
+def slots(lat, state, e_break=None):
+    """The kernels' Slots bundle of a lattice (nothing breaks without ``e_break``)."""
+    from lsmstudy.lattice import row_chunks
+
+    limit = np.inf if e_break is None else e_break
+    return Slots(
         lat.row_start,
         lat.n_rows,
         lat.n_cols,
-        chunks,
+        row_chunks(lat.n_rows),
         lat.bond_j,
         lat.bond_image,
         state,
-        np.broadcast_to(limit, (lat.n_slots,)).copy(),
-        x,
-        y,
-        th,
-        np.zeros(n),
-        np.zeros(n),
-        fx,
-        fy,
-        tq,
-        spr.k_n,
-        spr.k_s,
-        spr.d,
-        lat.width,
-        0.0,
-        rotation,
-        fracture,
-        frac,
-        np.zeros(chunks.size - 1, np.int64),
+        np.broadcast_to(np.asarray(limit, float), (lat.n_slots,)).copy(),
     )
-    return fx, fy, tq, state, float(frac.sum())
+
+
+def particles(x, y, th, fx=None, fy=None, tq=None):
+    """The kernels' Particles bundle: at rest, unit inverse mass, forces zero unless given."""
+    n = x.size
+    z = np.zeros
+    fx, fy, tq = (z(n) if f is None else f for f in (fx, fy, tq))
+    return Particles(x, y, th, z(n), z(n), z(n), fx, fy, tq, np.ones(n))
+
+
+def constants(spr, width, gamma=0.0):
+    """The kernels' Constants bundle for springs ``spr`` (dt and the contact scalars unused)."""
+    return Constants(
+        1.0, spr.k_n, spr.k_s, spr.d, spr.mass, spr.inertia, float(width), float(gamma),
+        0.0, 1.0, 0.0, 0.0, 0.0,
+    )  # fmt: skip
 
 
 def kernel_forces(lat, x, y, th, spr, rotation=True, state=None):
@@ -79,8 +95,12 @@ def custom_simulation(
     piston_idx=None,
     rear_idx=None,
     bond_state=None,
+    **overrides,
 ):
-    """A Simulation of an arbitrary lattice and initial velocity [n, 2]."""
+    """A Simulation of an arbitrary lattice and initial velocity [n, 2].
+
+    ``overrides`` replace the built scene's resolved fields (``dt=...``): how a test bypasses a
+    guard on purpose."""
     case = dict(case or {})
     num = dict(case.get("numerics", {}))
     num.setdefault("rotation", rotation)
@@ -114,5 +134,6 @@ def custom_simulation(
         lat.n_rows,
         float(lat.x.max() - lat.x.min()),
         0.0,
+        **overrides,
     )
     return Simulation(scene)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import D, kernel_forces
+from helpers import D, constants, kernel_forces, particles, slots
 
 from lsmstudy.kernels.bonds import asin_series, bond_energy, bond_forces_reference, rel_angle
 from lsmstudy.lattice import triangular_lattice
@@ -19,7 +19,7 @@ def perturbed(lat, rng, amp=0.02, rot=0.05):
 
 def energy(lat, state, x, y, th, s, width=None, rotation=True):
     w = lat.width if width is None else width
-    return bond_energy(lat.bond_j, lat.bond_image, state, x, y, th, s.k_n, s.k_s, D, w, rotation)
+    return bond_energy(slots(lat, state), particles(x, y, th), constants(s, w), rotation)
 
 
 def reference(lat, state, x, y, th, s):

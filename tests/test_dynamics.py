@@ -11,6 +11,7 @@ from lsmstudy.case import CaseError, resolve_case
 from lsmstudy.lattice import triangular_lattice
 from lsmstudy.scene import TimeStepError, build_scene
 from lsmstudy.simulation import Simulation
+from lsmstudy.stability import max_time_step_factor
 
 
 def elastic_flyer(**numerics):
@@ -131,19 +132,20 @@ def test_momentum_is_conserved_in_a_run_with_contacts_friction_and_rotation():
     assert sim.acc[1] > 0  # friction did act at the oblique contacts of the impact face
 
 
-def two_free_particles(v=5.0, offset=0.0):
+def two_free_particles(v=5.0, offset=0.0, **overrides):
     lat = triangular_lattice(0, 2, 1, D, periodic=False)
     lat.x[:] = [0.0, 1.5 * D]
     lat.y[:] = [0.0, offset]
     vel = np.array([[v, 0.0], [-v, 0.0]])
     no_bonds = np.zeros(lat.n_slots, np.uint8)
-    return custom_simulation(lat, vel, contacts=True, rotation=True, bond_state=no_bonds)
+    return custom_simulation(
+        lat, vel, contacts=True, rotation=True, bond_state=no_bonds, **overrides
+    )
 
 
 def head_on(factor, phase, v=500.0):
     """Relative KE error and final velocities of a head-on collision at dt = factor d/c_L."""
-    sim = two_free_particles(v=v)
-    sim.scene.dt = factor * D / ALUMINA_SPRINGS.c_l
+    sim = two_free_particles(v=v, dt=factor * D / ALUMINA_SPRINGS.c_l)
     sim.x[1] = sim.x[0] + D + 2 * v * sim.scene.dt * (3 + phase)  # contact begins mid-step
     sim.recompute_forces()
     e0 = sim.kinetic_energy()
@@ -188,9 +190,9 @@ def thermal_energy_growth(factor):
     lat = triangular_lattice(0, 24, 12, D)
     rng = np.random.default_rng(2)
     vel = rng.standard_normal((lat.n_particles, 2))
-    sim = custom_simulation(lat, vel, rotation=True)
-    c_max = sim.scene.max_time_step_factor
-    sim.scene.dt = factor * c_max * D / ALUMINA_SPRINGS.c_l  # bypass the guard on purpose
+    c_max = max_time_step_factor(ALUMINA_SPRINGS, rotation=True)
+    # bypass the guard on purpose
+    sim = custom_simulation(lat, vel, rotation=True, dt=factor * c_max * D / ALUMINA_SPRINGS.c_l)
     sim.om[:] = rng.standard_normal(lat.n_particles) * 2.0 / D
     sim.recompute_forces()
     energy = []

@@ -90,11 +90,14 @@ def grazing_pair(mu, v=40.0):
     lat.y[:] = [0.0, 0.5 * D]
     vel = np.array([[v, 0.0], [-v, 0.0]])
     case = {"material": {"preset": "alumina", "friction_coefficient": mu}}
-    sim = custom_simulation(
-        lat, vel, case=case, contacts=True, bond_state=np.zeros(lat.n_slots, np.uint8)
+    return custom_simulation(
+        lat,
+        vel,
+        case=case,
+        contacts=True,
+        bond_state=np.zeros(lat.n_slots, np.uint8),
+        friction_velocity=0.5,
     )
-    sim.scene.friction_velocity = 0.5
-    return sim
 
 
 def total_kinetic(sim):

@@ -24,7 +24,7 @@ import math
 import numba as nb
 import numpy as np
 
-from . import JIT
+from .jit import JIT
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -407,66 +407,46 @@ def _bonds_rot(
 
 
 @nb.njit(**JIT)
-def accumulate_bond_forces(
-    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, vx, vy,
-    fx, fy, tq, k_n, k_s, l0, width, gamma, rotation, fracture, chunk_fracture, chunk_breaks,
-):  # fmt: skip
-    """Add the forces and torques of every intact bond to fx, fy, tq.
+def accumulate_bond_forces(s, p, k, books, rotation, fracture):
+    """Add the forces and torques of every intact bond to p.fx, p.fy, p.tau.
 
-    With ``fracture``, a bond whose 1/2 k_n max(dn,0)^2 + 1/2 k_s ds^2 reaches e_break[b]
-    breaks in this call (state 2) and exerts no force; its energy is added to chunk_fracture[c]
-    and the count to chunk_breaks[c]. Velocities enter only through the dashpot (gamma > 0).
+    Bundles: ``s`` Slots, ``p`` Particles, ``k`` Constants, ``books`` Books (see
+    ``kernels.state``). With ``fracture``, a bond whose 1/2 k_n max(dn,0)^2 + 1/2 k_s ds^2
+    reaches e_break[b] breaks in this call (state 2) and exerts no force; its energy is added
+    to books.chunk_fracture[c] and the count to books.chunk_breaks[c]. Velocities enter only
+    through the dashpot (k.gamma > 0).
     """
+    args = (
+        s.row_start,
+        s.n_rows,
+        s.n_cols,
+        s.chunk_rows,
+        s.bond_j,
+        s.bond_image,
+        s.state,
+        s.e_break,
+        p.x,
+        p.y,
+        p.theta,
+        p.fx,
+        p.fy,
+        p.tau,
+        k.k_n,
+        k.k_s,
+        k.l0,
+        k.width,
+        fracture,
+        books.chunk_fracture,
+        books.chunk_breaks,
+    )
     if rotation:
-        _bonds_rot(
-            row_start,
-            n_rows,
-            n_cols,
-            chunk_rows,
-            bond_j,
-            bond_image,
-            state,
-            e_break,
-            x,
-            y,
-            th,
-            fx,
-            fy,
-            tq,
-            k_n,
-            k_s,
-            l0,
-            width,
-            fracture,
-            chunk_fracture,
-            chunk_breaks,
-        )
+        _bonds_rot(*args)
     else:
-        _bonds_norot(
-            row_start,
-            n_rows,
-            n_cols,
-            chunk_rows,
-            bond_j,
-            bond_image,
-            state,
-            e_break,
-            x,
-            y,
-            th,
-            fx,
-            fy,
-            tq,
-            k_n,
-            k_s,
-            l0,
-            width,
-            fracture,
-            chunk_fracture,
-            chunk_breaks,
+        _bonds_norot(*args)
+    if k.gamma > 0.0:
+        accumulate_damping_forces(
+            s.bond_j, s.bond_image, s.state, p.x, p.y, p.vx, p.vy, p.fx, p.fy, k.width, k.gamma
         )
-    if gamma > 0.0:
-        accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, width, gamma)
 
 
 @nb.njit(**JIT)
@@ -497,8 +477,11 @@ def _exact(b, n, bond_j, bond_image, x, y, th, width, k_n, k_s, l0, rotation):
 
 
 @nb.njit(**JIT)
-def bond_energy(bond_j, bond_image, state, x, y, th, k_n, k_s, l0, width, rotation):
-    """Strain energy stored in the intact bonds."""
+def bond_energy(s, p, k, rotation):
+    """Strain energy stored in the intact bonds (Slots, Particles, Constants)."""
+    bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
+    x, y, th = p.x, p.y, p.theta
+    k_n, k_s, l0, width = k.k_n, k.k_s, k.l0, k.width
     n = x.shape[0]
     u = 0.0
     for b in range(bond_j.shape[0]):
@@ -510,34 +493,38 @@ def bond_energy(bond_j, bond_image, state, x, y, th, k_n, k_s, l0, width, rotati
 
 
 @nb.njit(**JIT)
-def bond_virial_xx(
-    slots, weight, bond_j, bond_image, state, x, y, th, k_n, k_s, l0, width, rotation
-):
+def bond_virial_xx(slots, weight, s, p, k, rotation):
     """Sum over the listed slots of weight * r_x * F_i,x (the xx virial of those bonds)."""
+    bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
+    x, y, th = p.x, p.y, p.theta
+    k_n, k_s, l0, width = k.k_n, k.k_s, k.l0, k.width
     n = x.shape[0]
-    s = 0.0
+    total = 0.0
     for q in range(slots.shape[0]):
         b = slots[q]
         if state[b] != 1:
             continue
         rx, ry, l, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
         gx = (k_n * dn * rx - k_s * ds * l0 / l * ry) / l
-        s += weight[q] * rx * gx
-    return s
+        total += weight[q] * rx * gx
+    return total
 
 
 @nb.njit(**JIT)
-def bond_damping_power(bond_j, bond_image, state, x, y, vx, vy, width, gamma):
+def bond_damping_power(s, p, k):
     """Power dissipated by the bond dashpots, gamma ((v_j - v_i) . n)^2."""
+    bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
+    x, y, vx, vy = p.x, p.y, p.vx, p.vy
+    width, gamma = k.width, k.gamma
     n = x.shape[0]
-    p = 0.0
+    power = 0.0
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
         i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
         dv = ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / math.sqrt(rx * rx + ry * ry)
-        p += gamma * dv * dv
-    return p
+        power += gamma * dv * dv
+    return power
 
 
 def bond_forces_reference(bond_i, bond_j, bond_image, phi0, state, x, y, th, k_n, k_s, l0, width):

@@ -16,8 +16,9 @@ import math
 import numba as nb
 import numpy as np
 
-from . import JIT
 from .bonds import slot_vector
+from .jit import JIT
+from .state import N_CAND, N_PAIRS
 
 
 @nb.njit(inline="always", **JIT)
@@ -40,26 +41,18 @@ def bonded(i, j, bond_j, state):
 
 
 @nb.njit(**JIT)
-def build_pairs(
-    cand,
-    n_cand,
-    x,
-    y,
-    width,
-    cutoff,
-    bond_j,
-    state,
-    pair_i,
-    pair_j,
-    ref_x,
-    ref_y,
-):
-    """Fill pair_i/pair_j with unbonded candidate pairs closer than ``cutoff``.
+def build_pairs(con, par, slots, width, cutoff):
+    """Fill the pair buffers of ``con`` (Contacts) with unbonded candidate pairs nearer than
+    ``cutoff``.
 
-    Returns the number of pairs, or minus the number needed when the buffers are too small
-    (nothing is lost: the caller grows the buffers and calls again). Records each candidate's
-    position in ref_x/ref_y for the skin test.
+    Returns the number of pairs found; where that is more than the buffers hold, only the first
+    ``cap`` are written and the caller grows the buffers and calls again (nothing else has
+    changed). Records each candidate's position in ref_x/ref_y for the skin test.
     """
+    cand, ref_x, ref_y, pair_i, pair_j = con.cand, con.ref_x, con.ref_y, con.pair_i, con.pair_j
+    n_cand = con.counts[N_CAND]
+    x, y = par.x, par.y
+    bond_j, state = slots.bond_j, slots.state
     cap = pair_i.shape[0]
     n = 0
     for q in range(n_cand):
@@ -142,8 +135,6 @@ def build_pairs(
                         pair_i[n] = p
                         pair_j[n] = r
                     n += 1
-    if n > cap:
-        return -n
     return n
 
 
@@ -166,31 +157,16 @@ def friction_cap(mass, dt):
 
 
 @nb.njit(**JIT)
-def accumulate_contact_forces(
-    n_pairs,
-    pair_i,
-    pair_j,
-    pair_ft,
-    x,
-    y,
-    vx,
-    vy,
-    om,
-    fx,
-    fy,
-    tq,
-    k_n,
-    d,
-    width,
-    mu,
-    v_eps,
-    ft_cap,
-    rotation,
-):
+def accumulate_contact_forces(con, par, k, ft_cap, rotation):
     """Add contact forces; store each pair's tangential force in pair_ft (0 when apart).
 
     ft_cap is 1/2 m_eff / dt: |F_t| <= ft_cap |v_t|. Returns the contact strain energy.
     """
+    n_pairs = con.counts[N_PAIRS]
+    pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
+    x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
+    fx, fy, tq = par.fx, par.fy, par.tau
+    k_n, d, width, mu, v_eps = k.k_n, k.l0, k.width, k.mu, k.v_eps
     u = 0.0
     for q in range(n_pairs):
         i = pair_i[q]
@@ -230,8 +206,12 @@ def accumulate_contact_forces(
 
 
 @nb.njit(**JIT)
-def friction_power(n_pairs, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width, rotation):
-    """Dissipated power sum F_t v_t with the velocities passed (the full-step ones)."""
+def friction_power(con, par, k, rotation):
+    """Dissipated power sum F_t v_t with the particles' velocities (the full-step ones)."""
+    n_pairs = con.counts[N_PAIRS]
+    pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
+    x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
+    d, width = k.l0, k.width
     p = 0.0
     for q in range(n_pairs):
         ft = pair_ft[q]
@@ -252,8 +232,12 @@ def friction_power(n_pairs, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width,
 
 
 @nb.njit(**JIT)
-def contact_virial_xx(n_pairs, pair_i, pair_j, pair_ft, slab, n_slabs, x, y, k_n, d, width):
+def contact_virial_xx(con, par, k, slab, n_slabs):
     """Per-slab sum of 1/2 r_x F_i,x over contacts with an end in that slab (friction too)."""
+    n_pairs = con.counts[N_PAIRS]
+    pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
+    x, y = par.x, par.y
+    k_n, d, width = k.k_n, k.l0, k.width
     out = np.zeros(n_slabs)
     for q in range(n_pairs):
         i = pair_i[q]
@@ -275,8 +259,12 @@ def contact_virial_xx(n_pairs, pair_i, pair_j, pair_ft, slab, n_slabs, x, y, k_n
 
 
 @nb.njit(**JIT)
-def min_separation(bond_j, bond_image, state, x, y, width, n_pairs, pair_i, pair_j):
+def min_separation(slots, con, par, width):
     """Smallest centre distance over intact bonds and contact pairs (the validity guard)."""
+    bond_j, bond_image, state = slots.bond_j, slots.bond_image, slots.state
+    n_pairs = con.counts[N_PAIRS]
+    pair_i, pair_j = con.pair_i, con.pair_j
+    x, y = par.x, par.y
     n = x.shape[0]
     m2 = np.inf
     for b in range(bond_j.shape[0]):

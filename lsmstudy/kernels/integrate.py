@@ -3,16 +3,20 @@
     v_{n+1/2} = v_n + (dt/2) F_n / m,   x_{n+1} = x_n + dt v_{n+1/2}
     F_{n+1} = F(x_{n+1}, v_{n+1/2}),     v_{n+1} = v_{n+1/2} + (dt/2) F_{n+1} / m
 and the same for (theta, omega, tau, I). A particle with inv_mass 0 (a piston row, an absent
-site) keeps its velocity. ``acc`` books the energy that leaves or enters the particles:
-    acc[0] fracture, acc[1] friction, acc[2] bond damping, acc[3] absorbed by the rear dashpot,
-    acc[4] work done by the piston, acc[5] bonds broken, acc[6] contact strain energy (last
-    step), acc[7] external force on the piston at the last step (for the trapezoid rule)
+site) keeps its velocity. ``Books.acc`` books the energy that leaves or enters the particles,
+in the order of the ledger (``kernels.state.LEDGER``), then its registers.
+
+The contact pairs live in fixed-capacity buffers. Where a step needs more room (a rebuild that
+finds more pairs, or more newly broken bonds than the buffers can take), ``advance`` stops in
+the middle of that step, says in counts[NEEDED] how much room it needs and in counts[STAGE]
+where it stopped, and returns; the caller grows the buffers and calls again, and the step
+resumes where it stopped. Nothing is lost and nothing is done twice, so the results do not
+depend on the buffers' capacity.
 """
 
 import numba as nb
 import numpy as np
 
-from . import JIT
 from .bonds import accumulate_bond_forces, bond_damping_power
 from .contacts import (
     accumulate_contact_forces,
@@ -21,18 +25,28 @@ from .contacts import (
     friction_power,
     skin_exceeded,
 )
-
-(
-    ACC_FRACTURE,
-    ACC_FRICTION,
-    ACC_DAMPING,
+from .jit import JIT
+from .state import (
     ACC_ABSORBED,
-    ACC_PISTON,
     ACC_BREAKS,
     ACC_CONTACT,
+    ACC_DAMPING,
+    ACC_FRACTURE,
+    ACC_FRICTION,
+    ACC_PISTON,
     ACC_PISTON_FORCE,
-) = range(8)
-N_ACC = 8
+    N_CAND,
+    N_PAIRS,
+    N_REBUILDS,
+    NEEDED,
+    REBUILD,
+    STAGE,
+    STAGE_BONDS,
+    STAGE_BREAKS,
+    STAGE_PAIRS,
+    STAGE_START,
+    Books,
+)
 
 
 @nb.njit(parallel=True, **JIT)
@@ -64,12 +78,13 @@ def kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_rati
 
 
 @nb.njit(**JIT)
-def kinetic_energy(vx, vy, om, mass, inertia, rotation):
-    """Translational and rotational kinetic energy (equal masses).
+def kinetic_energy(par, k, rotation):
+    """Translational and rotational kinetic energy (equal masses; Particles, Constants).
 
     Serial on purpose: a parallel reduction's order depends on the thread count, and the
     outputs are the same to the bit for any number of threads.
     """
+    vx, vy, om, mass, inertia = par.vx, par.vy, par.omega, k.mass, k.inertia
     e = 0.0
     for i in range(vx.shape[0]):
         e += vx[i] * vx[i] + vy[i] * vy[i]
@@ -83,29 +98,19 @@ def kinetic_energy(vx, vy, om, mass, inertia, rotation):
 
 
 @nb.njit(**JIT)
-def process_breaks(
-    chunk_rows,
-    n_cols,
-    chunk_breaks,
-    bond_j,
-    state,
-    is_cand,
-    cand,
-    n_cand,
-    x,
-    y,
-    ref_x,
-    ref_y,
-    pair_i,
-    pair_j,
-    n_pairs,
-):
+def process_breaks(s, con, par, chunk_breaks):
     """Hand bonds broken in this step (state 2) to the contact list at once.
 
     Both ends become candidates (their skin reference is their present position). The caller
-    has made room in the pair buffers. Returns (n_cand, n_pairs).
+    has made sure the pair buffers have room.
     """
+    chunk_rows, n_cols, bond_j, state = s.chunk_rows, s.n_cols, s.bond_j, s.state
+    is_cand, cand, ref_x, ref_y = con.is_cand, con.cand, con.ref_x, con.ref_y
+    pair_i, pair_j, counts = con.pair_i, con.pair_j, con.counts
+    x, y = par.x, par.y
     n = x.shape[0]
+    n_cand = counts[N_CAND]
+    n_pairs = counts[N_PAIRS]
     for c in range(chunk_rows.shape[0] - 1):
         if chunk_breaks[c] == 0:
             continue
@@ -117,45 +122,32 @@ def process_breaks(
                     continue
                 state[b] = 0
                 j = np.int64(bond_j[b])
-                for p in (np.int64(i), j):
-                    if not is_cand[p]:
-                        is_cand[p] = True
-                        cand[n_cand] = p
+                for q in (np.int64(i), j):
+                    if not is_cand[q]:
+                        is_cand[q] = True
+                        cand[n_cand] = q
                         n_cand += 1
-                        ref_x[p] = x[p]
-                        ref_y[p] = y[p]
+                        ref_x[q] = x[q]
+                        ref_y[q] = y[q]
                 pair_i[n_pairs] = min(i, j)
                 pair_j[n_pairs] = max(i, j)
                 n_pairs += 1
-    return n_cand, n_pairs
+    counts[N_CAND] = n_cand
+    counts[N_PAIRS] = n_pairs
 
 
 @nb.njit(**JIT)
-def grown(a, size):
-    out = np.zeros(size, a.dtype)
-    out[: a.shape[0]] = a
-    return out
-
-
-@nb.njit(**JIT)
-def rebuild_pairs(
-    cand, counts, x, y, width, cutoff, bond_j, state, pair_i, pair_j, pair_ft, ref_x, ref_y
-):
-    """Rebuild the pair list, growing its buffers as needed; returns the buffers."""
-    n = build_pairs(
-        cand, counts[0], x, y, width, cutoff, bond_j, state, pair_i, pair_j, ref_x, ref_y
-    )
-    if n < 0:
-        size = 2 * (-n) + 64
-        pair_i = np.zeros(size, pair_i.dtype)
-        pair_j = np.zeros(size, pair_j.dtype)
-        pair_ft = np.zeros(size)
-        n = build_pairs(
-            cand, counts[0], x, y, width, cutoff, bond_j, state, pair_i, pair_j, ref_x, ref_y
-        )
-    counts[1] = n
-    counts[2] += 1
-    return pair_i, pair_j, pair_ft
+def rebuild_pairs(con, par, s, k):
+    """Rebuild the pair list; False (and counts[NEEDED] set) where the buffers are too small."""
+    counts = con.counts
+    n = build_pairs(con, par, s, k.width, k.l0 + k.skin)
+    if n > con.pair_i.shape[0]:
+        counts[NEEDED] = n
+        return False
+    counts[N_PAIRS] = n
+    counts[N_REBUILDS] += 1
+    counts[REBUILD] = 0
+    return True
 
 
 @nb.njit(**JIT)
@@ -168,214 +160,105 @@ def boundary_forces(fx, vx, rear_idx, rear_impedance):
 
 
 @nb.njit(**JIT)
-def advance(
-    n_steps, dt, x, y, th, vx, vy, om, fx, fy, tq, inv_mass,
-    row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break,
-    is_cand, cand, counts, ref_x, ref_y, pair_i, pair_j, pair_ft,
-    piston_idx, rear_idx, acc, chunk_fracture, chunk_breaks,
-    k_n, k_s, l0, mass, inertia, width, gamma, rotation, fracture, contacts,
-    mu, v_eps, skin, rear_impedance, piston_velocity,
-):  # fmt: skip
-    """Run n_steps steps; returns the pair buffers (grown if they overflowed).
+def advance(n_steps, par, s, con, k, bnd, books, rotation, fracture, contacts):
+    """Run up to n_steps steps; returns how many were completed.
 
-    counts = [n_cand, n_pairs, n_rebuilds]; n_pairs < 0 asks for a rebuild. F must hold the
-    forces of the present state on entry (see ``recompute_forces``).
+    Bundles (``kernels.state``): Particles, Slots, Contacts, Constants, Boundary, Books. F must
+    hold the forces of the present state on entry (see ``recompute_forces``). It returns early,
+    with counts[NEEDED] > 0, when the pair buffers are too small (see the module docstring).
     """
+    x, y, th, vx, vy, om, fx, fy, tq, inv_mass = par
+    counts = con.counts
+    acc, chunk_fracture, chunk_breaks = books
+    piston_idx, rear_idx = bnd
+    dt = k.dt
     h = 0.5 * dt
-    inertia_ratio = mass / inertia
-    ft_cap = friction_cap(mass, dt)
-    cutoff = l0 + skin
-    n_chunks = chunk_rows.shape[0] - 1
-    for _ in range(n_steps):
-        kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation)
-        if contacts and (
-            counts[1] < 0 or skin_exceeded(cand, counts[0], x, y, ref_x, ref_y, 0.5 * skin)
-        ):
-            pair_i, pair_j, pair_ft = rebuild_pairs(
-                cand,
-                counts,
-                x,
-                y,
-                width,
-                cutoff,
-                bond_j,
-                state,
-                pair_i,
-                pair_j,
-                pair_ft,
-                ref_x,
-                ref_y,
+    inertia_ratio = k.mass / k.inertia
+    ft_cap = friction_cap(k.mass, dt)
+    n_chunks = chunk_fracture.shape[0]
+    done = 0
+    while done < n_steps:
+        if counts[STAGE] == STAGE_START:
+            kick_drift_clear(
+                x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation
             )
-        if fracture:
-            for c in range(n_chunks):
-                chunk_fracture[c] = 0.0
-        accumulate_bond_forces(
-            row_start,
-            n_rows,
-            n_cols,
-            chunk_rows,
-            bond_j,
-            bond_image,
-            state,
-            e_break,
-            x,
-            y,
-            th,
-            vx,
-            vy,
-            fx,
-            fy,
-            tq,
-            k_n,
-            k_s,
-            l0,
-            width,
-            gamma,
-            rotation,
-            fracture,
-            chunk_fracture,
-            chunk_breaks,
-        )
+            if contacts and skin_exceeded(
+                con.cand, counts[N_CAND], x, y, con.ref_x, con.ref_y, 0.5 * k.skin
+            ):
+                counts[REBUILD] = 1
+            counts[STAGE] = STAGE_PAIRS
+        if counts[STAGE] == STAGE_PAIRS:
+            if contacts and counts[REBUILD] == 1 and not rebuild_pairs(con, par, s, k):
+                return done
+            counts[STAGE] = STAGE_BONDS
+        if counts[STAGE] == STAGE_BONDS:
+            if fracture:
+                for c in range(n_chunks):
+                    chunk_fracture[c] = 0.0
+            accumulate_bond_forces(s, par, k, books, rotation, fracture)
+            if fracture:
+                for c in range(n_chunks):
+                    acc[ACC_FRACTURE] += chunk_fracture[c]
+            counts[STAGE] = STAGE_BREAKS
+        # STAGE_BREAKS: newly broken bonds to the pair list, then the rest of the step
         if fracture:
             n_new = 0
             for c in range(n_chunks):
-                acc[ACC_FRACTURE] += chunk_fracture[c]
                 n_new += chunk_breaks[c]
             if n_new > 0:
+                if counts[N_PAIRS] + n_new > con.pair_i.shape[0]:
+                    counts[NEEDED] = counts[N_PAIRS] + n_new
+                    return done
                 acc[ACC_BREAKS] += n_new
-                if counts[1] + n_new > pair_i.shape[0]:
-                    size = 2 * (counts[1] + n_new) + 64
-                    pair_i = grown(pair_i, size)
-                    pair_j = grown(pair_j, size)
-                    pair_ft = grown(pair_ft, size)
-                counts[0], counts[1] = process_breaks(
-                    chunk_rows,
-                    n_cols,
-                    chunk_breaks,
-                    bond_j,
-                    state,
-                    is_cand,
-                    cand,
-                    counts[0],
-                    x,
-                    y,
-                    ref_x,
-                    ref_y,
-                    pair_i,
-                    pair_j,
-                    counts[1],
-                )
-        if gamma > 0.0:
-            acc[ACC_DAMPING] += dt * bond_damping_power(
-                bond_j, bond_image, state, x, y, vx, vy, width, gamma
-            )
-        if contacts and counts[1] > 0:
-            acc[ACC_CONTACT] = accumulate_contact_forces(
-                counts[1],
-                pair_i,
-                pair_j,
-                pair_ft,
-                x,
-                y,
-                vx,
-                vy,
-                om,
-                fx,
-                fy,
-                tq,
-                k_n,
-                l0,
-                width,
-                mu,
-                v_eps,
-                ft_cap,
-                rotation,
-            )
+                process_breaks(s, con, par, chunk_breaks)
+        if k.gamma > 0.0:
+            acc[ACC_DAMPING] += dt * bond_damping_power(s, par, k)
+        if contacts and counts[N_PAIRS] > 0:
+            acc[ACC_CONTACT] = accumulate_contact_forces(con, par, k, ft_cap, rotation)
         else:
             acc[ACC_CONTACT] = 0.0
-        boundary_forces(fx, vx, rear_idx, rear_impedance)
+        boundary_forces(fx, vx, rear_idx, k.rear_impedance)
         f_piston = 0.0
         for q in range(piston_idx.shape[0]):
             f_piston -= fx[piston_idx[q]]
         kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
-        if rear_impedance > 0.0:
+        if k.rear_impedance > 0.0:
             p_rear = 0.0
             for q in range(rear_idx.shape[0]):
                 p = rear_idx[q]
                 # the dashpot force (of the half-step velocity) times the full-step velocity
-                p_rear += rear_impedance * (vx[p] - h * inv_mass[p] * fx[p]) * vx[p]
+                p_rear += k.rear_impedance * (vx[p] - h * inv_mass[p] * fx[p]) * vx[p]
             acc[ACC_ABSORBED] += dt * p_rear
         if piston_idx.shape[0] > 0:
-            acc[ACC_PISTON] += h * piston_velocity * (f_piston + acc[ACC_PISTON_FORCE])
+            acc[ACC_PISTON] += h * k.piston_velocity * (f_piston + acc[ACC_PISTON_FORCE])
             acc[ACC_PISTON_FORCE] = f_piston
-        if contacts and mu > 0.0 and counts[1] > 0:
-            acc[ACC_FRICTION] += dt * friction_power(
-                counts[1], pair_i, pair_j, pair_ft, x, y, vx, vy, om, l0, width, rotation
-            )
-    return pair_i, pair_j, pair_ft
+        if contacts and k.mu > 0.0 and counts[N_PAIRS] > 0:
+            acc[ACC_FRICTION] += dt * friction_power(con, par, k, rotation)
+        counts[STAGE] = STAGE_START
+        done += 1
+    return done
 
 
 @nb.njit(**JIT)
-def recompute_forces(
-    x, y, th, vx, vy, om, fx, fy, tq, row_start, n_rows, n_cols, chunk_rows, bond_j,
-    bond_image, state, e_break, counts, pair_i, pair_j, pair_ft, rear_idx, k_n, k_s, l0,
-    width, gamma, rotation, contacts, mu, v_eps, mass, dt, rear_impedance,
-):  # fmt: skip
-    """Forces of the present state, without fracture (the start of a run)."""
-    ft_cap = friction_cap(mass, dt)
+def recompute_forces(par, s, con, k, bnd, books, rotation, contacts):
+    """Forces of the present state, without fracture (the start of a run, or after an edit).
+
+    Uses the pair list as it stands (build it first with ``rebuild_pairs``); books the
+    contacts' strain energy and the external force on the piston.
+    """
+    fx, fy, tq = par.fx, par.fy, par.tau
+    acc = books.acc
+    ft_cap = friction_cap(k.mass, k.dt)
     fx[:] = 0.0
     fy[:] = 0.0
     tq[:] = 0.0
-    n_chunks = chunk_rows.shape[0] - 1
-    cf = np.zeros(n_chunks)
-    cb = np.zeros(n_chunks, np.int64)
-    accumulate_bond_forces(
-        row_start,
-        n_rows,
-        n_cols,
-        chunk_rows,
-        bond_j,
-        bond_image,
-        state,
-        e_break,
-        x,
-        y,
-        th,
-        vx,
-        vy,
-        fx,
-        fy,
-        tq,
-        k_n,
-        k_s,
-        l0,
-        width,
-        gamma,
-        rotation,
-        False,
-        cf,
-        cb,
-    )
-    if contacts and counts[1] > 0:
-        accumulate_contact_forces(
-            counts[1],
-            pair_i,
-            pair_j,
-            pair_ft,
-            x,
-            y,
-            vx,
-            vy,
-            om,
-            fx,
-            fy,
-            tq,
-            k_n,
-            l0,
-            width,
-            mu,
-            v_eps,
-            ft_cap,
-            rotation,
-        )
-    boundary_forces(fx, vx, rear_idx, rear_impedance)
+    scratch = Books(acc, np.zeros_like(books.chunk_fracture), np.zeros_like(books.chunk_breaks))
+    accumulate_bond_forces(s, par, k, scratch, rotation, False)
+    acc[ACC_CONTACT] = 0.0
+    if contacts and con.counts[N_PAIRS] > 0:
+        acc[ACC_CONTACT] = accumulate_contact_forces(con, par, k, ft_cap, rotation)
+    boundary_forces(fx, par.vx, bnd.rear_idx, k.rear_impedance)
+    f_piston = 0.0
+    for q in range(bnd.piston_idx.shape[0]):
+        f_piston -= fx[bnd.piston_idx[q]]
+    acc[ACC_PISTON_FORCE] = f_piston

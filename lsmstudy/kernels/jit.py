@@ -1,4 +1,4 @@
-"""Numba kernels. This package imports nothing from the rest of lsmstudy but its cache path.
+"""The jit flags of every kernel, in one place, and the on-disk cache.
 
 The jit flags live here, in one place. Of ``fastmath`` only ``contract`` is on (fused
 multiply-add): it is deterministic for a given machine and keeps round-off invariants; the

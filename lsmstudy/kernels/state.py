@@ -1,0 +1,111 @@
+"""The named bundles of arrays that cross the kernel boundary, and the energy ledger.
+
+Every compiled entry point takes these bundles (numba passes a namedtuple of arrays as a struct
+and unpacks it for free) and unpacks them at its top; the compile-time switches (rotation,
+fracture, contacts) stay separate arguments. Shapes: ``n`` particles, ``3n`` bond slots (see
+``lsmstudy.lattice``), ``cap`` the capacity of the contact-pair buffers.
+
+The energy ledger is declared once, here (this package imports nothing above it): its order is
+the order in which the books are summed, and the booked terms' order gives the indices of the
+accumulator ``Books.acc``. ``lsmstudy.dataset`` takes the variables' metadata from it, the
+recorder its columns and the energy total, and the tests their budgets.
+"""
+
+from collections import namedtuple
+
+#: x, y, theta, v_x, v_y, omega, f_x, f_y, tau [n] float64 (m, rad, m/s, rad/s, N/m, N); the
+#: inverse mass [n] (1/kg; 0 for a piston row or an absent site). Per unit thickness.
+Particles = namedtuple(
+    "Particles", ["x", "y", "theta", "vx", "vy", "omega", "fx", "fy", "tau", "inv_mass"]
+)
+
+#: The bond slots and the rows the bond kernel walks: ``row_start`` (lattice row of row 0),
+#: ``n_rows``, ``n_cols``; ``chunk_rows`` [n_chunks + 1] int64 (row bounds of the parallel
+#: chunks); ``bond_j`` [3n] int32 (far end), ``bond_image`` [3n] int8 (its y period);
+#: ``state`` [3n] uint8 (1 intact, 0 broken or absent, 2 broken in this step); ``e_break``
+#: [3n] float64 (E_b, J/m; infinite where nothing can break).
+Slots = namedtuple(
+    "Slots",
+    ["row_start", "n_rows", "n_cols", "chunk_rows", "bond_j", "bond_image", "state", "e_break"],
+)
+
+#: Contact candidates and the fixed-capacity pair buffers: ``is_cand`` [n] bool, ``cand`` [n]
+#: int64 (the first counts[N_CAND] are the candidates), ``ref_x``, ``ref_y`` [n] (positions at
+#: the last rebuild, for the skin test), ``pair_i``, ``pair_j`` [cap] int64, ``pair_ft`` [cap]
+#: (tangential force of each pair at the last force evaluation), ``counts`` [N_COUNTS] int64.
+Contacts = namedtuple(
+    "Contacts", ["is_cand", "cand", "ref_x", "ref_y", "pair_i", "pair_j", "pair_ft", "counts"]
+)
+
+#: Scalars of the run, all float64: time step dt (s), spring constants k_n, k_s (N/m per m),
+#: rest length l0 = d (m), particle mass and moment of inertia (per m), the y period (m), the
+#: bond dashpot gamma, friction coefficient mu and regularisation v_eps (m/s), contact skin
+#: (m), the rear dashpot's impedance per particle (rho c_L d) and the piston velocity (m/s).
+Constants = namedtuple(
+    "Constants",
+    [
+        "dt",
+        "k_n",
+        "k_s",
+        "l0",
+        "mass",
+        "inertia",
+        "width",
+        "gamma",
+        "mu",
+        "v_eps",
+        "skin",
+        "rear_impedance",
+        "piston_velocity",
+    ],
+)
+
+#: Particles that a boundary acts on: the piston row and the rear row (int64 indices).
+Boundary = namedtuple("Boundary", ["piston_idx", "rear_idx"])
+
+#: What the loop books: ``acc`` [N_ACC] (the ledger's booked terms, then the registers below),
+#: ``chunk_fracture`` [n_chunks] and ``chunk_breaks`` [n_chunks] int64 (per-chunk fracture
+#: energy and break count of the present step, summed in chunk order for determinism).
+Books = namedtuple("Books", ["acc", "chunk_fracture", "chunk_breaks"])
+
+# -- the energy ledger --------------------------------------------------------------------
+#: (name, kind, long name). kind "state": computed from the state when sampled; "booked":
+#: accumulated by the loop as it leaves the particles; "input": work done on the system,
+#: booked likewise. The total is the sum of the "state" and "booked" terms in this order; the
+#: budget closes when total - initial total = the "input" terms.
+LEDGER = (
+    ("kinetic_energy", "state", "kinetic energy, translation and rotation"),
+    ("strain_energy", "state", "strain energy of bonds and contacts"),
+    ("fracture_energy", "booked", "energy released by broken bonds"),
+    ("friction_energy", "booked", "energy dissipated by contact friction"),
+    ("damping_energy", "booked", "energy dissipated by bond dashpots"),
+    ("absorbed_energy", "booked", "energy absorbed by the rear dashpot"),
+    ("drive_work", "input", "work done on the sample by the piston"),
+)
+BOOKED = tuple(name for name, kind, _ in LEDGER if kind != "state")
+ACC_FRACTURE = BOOKED.index("fracture_energy")
+ACC_FRICTION = BOOKED.index("friction_energy")
+ACC_DAMPING = BOOKED.index("damping_energy")
+ACC_ABSORBED = BOOKED.index("absorbed_energy")
+ACC_PISTON = BOOKED.index("drive_work")
+# registers after the booked terms: bonds broken so far, the contacts' strain energy at the
+# last force evaluation, and the external force on the piston at the last step (trapezoid rule)
+ACC_BREAKS = len(BOOKED)
+ACC_CONTACT = ACC_BREAKS + 1
+ACC_PISTON_FORCE = ACC_BREAKS + 2
+N_ACC = ACC_BREAKS + 3
+
+# -- the counters of Contacts.counts ------------------------------------------------------
+N_CAND = 0  # candidates in use
+N_PAIRS = 1  # pairs in the list
+N_REBUILDS = 2  # pair-list rebuilds so far
+REBUILD = 3  # 1: rebuild the list at the next step (a fresh state)
+STAGE = 4  # where an interrupted step resumes (the STAGE_ values below)
+NEEDED = 5  # > 0: the loop stopped because the pair buffers need this capacity
+N_COUNTS = 6
+
+# the stages of one step at which an overflow can stop it and from which it resumes
+STAGE_START = 0  # before the first half-kick and drift
+STAGE_PAIRS = 1  # after the drift: the pair list is (re)built if asked
+STAGE_BONDS = 2  # bond forces and fracture
+STAGE_BREAKS = 3  # newly broken bonds handed to the pair list, then the rest of the step
