@@ -154,8 +154,14 @@ def physics(path):
 
 
 @pytest.mark.slow
-def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from_it(tmp_path):
+def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from_it(
+    tmp_path, monkeypatch
+):
+    from lsmstudy.numba_cache import cache_dir
+
     cache_home = tmp_path / "cache"
+    monkeypatch.setenv("XDG_CACHE_HOME", str(cache_home))
+    folder = cache_dir()  # where the processes below must put it
     cache_home.mkdir()
     procs = [start_case(tmp_path, name, cache_home) for name in ("a", "b")]
     deadline = time.monotonic() + 120
@@ -171,12 +177,12 @@ def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from
     for p in procs:
         finish(p)
 
-    folders = list((cache_home / "lsmstudy" / "numba").iterdir())
-    assert len(folders) == 1, folders  # one folder, named by the kernels' source
-    index = list(folders[0].rglob("*.nbi"))
-    machine_code = {p: p.stat().st_mtime_ns for p in folders[0].rglob("*.nbc")}
-    assert index and machine_code, sorted(p.name for p in folders[0].rglob("*"))
-    assert (folders[0] / ".warm").exists()
+    # one folder, named by the kernels' source, holds the index and the machine code
+    assert [p for p in cache_home.rglob("*.nbi") if folder not in p.parents] == []
+    index = list(folder.rglob("*.nbi"))
+    machine_code = {p: p.stat().st_mtime_ns for p in folder.rglob("*.nbc")}
+    assert index and machine_code, sorted(p.name for p in cache_home.rglob("*"))
+    assert (folder / ".warm").exists()
 
     third = start_case(tmp_path, "c", cache_home)
     finish(third)
@@ -193,4 +199,4 @@ def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from
     assert cold > 5.0, cold
     assert warm < 0.25 * cold, (warm, cold)
     # the third process only read the cache: it wrote no new machine code
-    assert {p: p.stat().st_mtime_ns for p in folders[0].rglob("*.nbc")} == machine_code
+    assert {p: p.stat().st_mtime_ns for p in folder.rglob("*.nbc")} == machine_code
