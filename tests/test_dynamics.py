@@ -186,13 +186,19 @@ def test_time_step_above_the_stability_limit_is_refused_with_both_numbers():
         lsmstudy.simulate(elastic_flyer(time_step_factor=0.9))
 
 
-def thermal_energy_growth(factor):
+def thermal_energy_growth(factor, damping_ratio=0.0):
     lat = triangular_lattice(0, 24, 12, D)
     rng = np.random.default_rng(2)
     vel = rng.standard_normal((lat.n_particles, 2))
-    c_max = max_time_step_factor(ALUMINA_SPRINGS, rotation=True)
+    c_max = max_time_step_factor(ALUMINA_SPRINGS, True, damping_ratio)
     # bypass the guard on purpose
-    sim = custom_simulation(lat, vel, rotation=True, dt=factor * c_max * D / ALUMINA_SPRINGS.c_l)
+    sim = custom_simulation(
+        lat,
+        vel,
+        case={"numerics": {"damping_ratio": damping_ratio}},
+        rotation=True,
+        dt=factor * c_max * D / ALUMINA_SPRINGS.c_l,
+    )
     sim.om[:] = rng.standard_normal(lat.n_particles) * 2.0 / D
     sim.recompute_forces()
     energy = []
@@ -207,6 +213,18 @@ def thermal_energy_growth(factor):
 def test_the_stability_limit_is_where_verlet_stops_being_stable():
     assert thermal_energy_growth(0.98) < 2.0
     assert thermal_energy_growth(1.03) > 1e3
+
+
+@pytest.mark.parametrize("zeta", [0.1, 0.2, 0.5])
+def test_the_damped_stability_limit_is_exact_for_the_lattice(zeta):
+    # the spectral radius of damped Verlet's update (stability.py), not the single-oscillator
+    # 2 (sqrt(1 + zeta^2) - zeta), which is 7 to 34 % too high here (MODEL.md section 7)
+    expected = {0.1: 0.7313, 0.2: 0.6205, 0.5: 0.4007}[zeta]
+    c_max = max_time_step_factor(ALUMINA_SPRINGS, True, zeta)
+    assert c_max == pytest.approx(expected, abs=5e-4)
+    assert c_max < 0.99 * 0.866 * 2 * (math.sqrt(1 + zeta**2) - zeta) / 2
+    assert thermal_energy_growth(0.99, zeta) < 2.0  # bounded just below the limit
+    assert thermal_energy_growth(1.01, zeta) > 1e3  # growing just above it
 
 
 def test_unknown_keys_and_bad_values_are_errors_naming_the_key():
