@@ -20,8 +20,12 @@ from helpers import TIMING
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# The kernel-level tests, cheap enough as Python: about 25 s in all on this 2-core machine
-# (measured one by one; the whole runs of test_dynamics and test_shielding take minutes each).
+# The kernel-level tests, cheap enough as Python: about 40 s in all on this 2-core machine. Chosen
+# by measuring, one by one, their time and the kernel lines they reach as Python: together they
+# reach 541 of the 565 statements in the kernels' function bodies (what is left: the piston
+# drive and the absorbing rear, whose test takes 30 s as Python). The other whole runs of
+# test_dynamics and test_shielding take from 20 s to minutes each as Python; the momentum run
+# with contacts, friction and rotation (18 s) reaches no kernel line these do not.
 # Node ids, not -k: a renamed test makes pytest fail ("not found") instead of silently
 # dropping it from the run.
 PURE_PYTHON_TESTS = [
@@ -29,8 +33,8 @@ PURE_PYTHON_TESTS = [
     "tests/test_fracture.py",
     "tests/test_dynamics.py::test_head_on_contact_exchanges_velocities_and_keeps_energy",
     "tests/test_dynamics.py::test_time_step_above_the_stability_limit_is_refused_with_both_numbers",
-    # the whole time loop with contacts, friction and rotation: about 18 s as Python
-    "tests/test_dynamics.py::test_momentum_is_conserved_in_a_run_with_contacts_friction_and_rotation",
+    # the golden case's loop twice, with buffers that must grow: about 36 s as Python
+    "tests/test_core.py::test_pair_buffers_too_small_stop_the_loop_which_resumes_with_the_same_numbers",
 ]
 
 
