@@ -9,6 +9,13 @@ cases. That is submission, transfer of the dataset back, netCDF writing and prog
 cluster's start (printed apart) is once per study.
 
     python benchmarks/study.py [--cases 8] [--repeats 3] [--threads 1]
+    python benchmarks/study.py --many [--repeats 3]    # issue 11: 10,000-case plan, 400 cases
+
+``--many`` measures the platform at scale with tiny cases (0.3 x 0.1 mm at d = 10 um, about
+440 particles and 720 steps each): the wall time of ``lsmstudy plan`` on a 10,000-case study
+(20 porosities x 25 velocities x 20 seeds) and of ``lsmstudy run --workers 2`` on a 400-case
+one (4 porosities x 5 velocities x 20 seeds), both through the real command line, each repeat
+from scratch (a fresh results folder).
 
 With ``--threads 1`` (the default here) every case runs on one core, so the ratio measures what
 the second worker adds; with ``--threads 0`` a lone worker's cases use both cores (lsmstudy's
@@ -44,6 +51,61 @@ seed = {{count = {cases}}}
 """
 
 
+TINY = """
+[study]
+name = "many"
+output = "{out}"
+[sample]
+length = 0.3e-3
+width = 0.1e-3
+particle_diameter = 10e-6
+[drive]
+kind = "flyer"
+thickness = 0.1e-3
+[voids]
+diameter = 30e-6
+[outputs]
+n_probes = 1
+[sweep]
+"voids.porosity" = {{start = 0.0, stop = {pmax}, num = {np_}}}
+"drive.velocity" = {{start = 100.0, stop = 700.0, num = {nv}}}
+seed = {{count = 20}}
+"""
+
+
+def many(repeats: int) -> None:
+    import subprocess
+    import sys
+    import time
+
+    lsm = str(Path(sys.executable).parent / "lsmstudy")
+    plans, runs = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        big = Path(tmp) / "big.toml"
+        big.write_text(TINY.format(out=Path(tmp) / "big", pmax=0.19, np_=20, nv=25))
+        for r in range(repeats):
+            t0 = time.perf_counter()
+            out = subprocess.run([lsm, "plan", str(big)], capture_output=True, text=True)
+            plans.append(time.perf_counter() - t0)
+            assert out.returncode == 0, out.stderr
+            print(f"repeat {r + 1}: plan of 10,000 cases {plans[-1]:.2f} s", flush=True)
+        for r in range(repeats):
+            path = Path(tmp) / f"run{r}.toml"
+            path.write_text(TINY.format(out=Path(tmp) / f"run{r}", pmax=0.15, np_=4, nv=5))
+            t0 = time.perf_counter()
+            out = subprocess.run(
+                [lsm, "run", str(path), "--workers", "2"], capture_output=True, text=True
+            )
+            runs.append(time.perf_counter() - t0)
+            assert out.returncode == 0, out.stdout + out.stderr
+            assert "400 cases done" in out.stdout, out.stdout
+            print(f"repeat {r + 1}: run of 400 cases on 2 workers {runs[-1]:.2f} s", flush=True)
+    print(
+        f"median: plan of 10,000 cases {statistics.median(plans):.2f} s; run of 400 cases "
+        f"{statistics.median(runs):.2f} s ({1e3 * statistics.median(runs) / 400:.0f} ms per case)"
+    )
+
+
 def main() -> None:
     from lsmstudy.runner import run_study
     from lsmstudy.study import load_study
@@ -54,7 +116,11 @@ def main() -> None:
     ap.add_argument(
         "--threads", type=int, default=1, help="numba threads per case (0: lsmstudy's default)"
     )
+    ap.add_argument("--many", action="store_true", help="the 10,000-case plan and 400 cases")
     args = ap.parse_args()
+    if args.many:
+        many(args.repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.toml"
         path.write_text(STUDY.format(out=Path(tmp) / "out", cases=args.cases))

@@ -1,6 +1,19 @@
 """The command line, thin: each command parses, calls the library and prints.
 
 Nothing heavy (numba, xarray, dask, matplotlib) is imported at start, so ``--help`` is fast.
+
+Exit codes (also in ``lsmstudy --help`` and docs/study-file.md):
+
+    0  done (status: every case done)
+    1  some cases failed (run), or are failed or missing (status)
+    2  bad input: the study or case file, an option, a case id
+    3  the case left what the model can represent (case)
+    4  another run of the study is in progress (run)
+    5  the results folder holds another study's results, or results of an older version of
+       this study file (report, show)
+    6  the file system or the cluster refused: a folder that cannot be written, a scheduler
+       that cannot be reached
+  130  interrupted (Ctrl-C); finished cases are kept
 """
 
 from __future__ import annotations
@@ -12,15 +25,56 @@ from typing import Annotated
 
 import typer
 
+from . import __version__
+
+EXIT_CODES = """\b
+Exit codes:
+  0    done (status: every case done)
+  1    cases failed (run), or failed or missing (status)
+  2    bad input (study or case file, option, case id)
+  3    the case is outside what the model can represent (case)
+  4    another run of this study is in progress (run)
+  5    the results belong to another study file, or to an older version of this one
+  6    the file system or the cluster refused (read-only folder, unreachable scheduler)
+  130  interrupted; finished cases are kept"""
+
+HELP = f"""lsmstudy: lattice-spring parameter studies of shock fracture in porous ceramics.
+
+\b
+Examples:
+  lsmstudy plan studies/quick.toml      the cases and their cost; runs nothing
+  lsmstudy run studies/quick.toml       run what is not done (resumable)
+  lsmstudy status studies/quick.toml    done, failed, missing; a table per swept point
+  lsmstudy report studies/quick.toml    figures, report.md and the table
+  lsmstudy show studies/quick.toml --case 3f2a
+  lsmstudy prune studies/quick.toml --yes
+
+{EXIT_CODES}
+"""
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
-    help="lsmstudy: lattice-spring parameter studies of shock fracture in porous ceramics.",
+    help=HELP,
+    context_settings={"help_option_names": ["-h", "--help"]},
+    rich_markup_mode=None,
+    pretty_exceptions_enable=False,
 )
 
 
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"lsmstudy {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="print the version"),
+    ] = False,
+) -> None:
     """lsmstudy: lattice-spring parameter studies of shock fracture in porous ceramics."""
 
 
@@ -29,21 +83,33 @@ def _fail(message: str, code: int = 2) -> None:
     raise typer.Exit(code)
 
 
+def _os_error(exc: OSError, what: str) -> None:
+    """A file-system refusal as one line (exit 6)."""
+    where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+    reason = exc.strerror or str(exc)
+    _fail(f"{what}: {reason}{where}", 6)
+
+
 def _read_toml(path: Path) -> dict:
+    from .study import StudyError, read_text
+
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        _fail(f"{path}: no such file")
+        return tomllib.loads(read_text(path))
+    except StudyError as exc:
+        _fail(str(exc))
     except tomllib.TOMLDecodeError as exc:
         _fail(f"{path}: not valid TOML: {exc}")
 
 
-@app.command("case")
+@app.command(
+    "case", epilog="\b\nExample:\n  lsmstudy case studies/demo-case.toml -o results/demo.nc"
+)
 def case_command(
     case_file: Annotated[Path, typer.Argument(help="TOML file with one case's sections")],
-    output: Annotated[Path | None, typer.Option("--output", "-o", help="netCDF file")] = None,
-    threads: Annotated[int, typer.Option(help="numba threads (0: all cores)")] = 0,
+    output: Annotated[
+        Path | None, typer.Option("--output", "-o", help="netCDF file (default results/<stem>.nc)")
+    ] = None,
+    threads: Annotated[int, typer.Option(min=0, help="numba threads (0: all cores)")] = 0,
 ) -> None:
     """Run one case (no sweep) and write its dataset."""
     from .case import CaseError
@@ -52,6 +118,7 @@ def case_command(
     case.pop("study", None)
     if "sweep" in case:
         _fail(f"{case_file}: has a [sweep]; run a study with 'lsmstudy run'")
+    from .materials import MaterialError
     from .simulation import ModelValidityError, simulate
 
     output = output or Path("results") / f"{case_file.stem}.nc"
@@ -60,6 +127,8 @@ def case_command(
         ds = simulate(case, threads=threads or None, progress=bar)
     except CaseError as exc:
         _fail(f"{case_file}: {exc}")
+    except MaterialError as exc:
+        _fail(f"{case_file}: material: {exc}")
     except ModelValidityError as exc:
         _fail(f"{case_file}: the case is outside what the model can represent: {exc}", 3)
     finally:
@@ -67,7 +136,10 @@ def case_command(
             sys.stderr.write("\n")
     from .dataset import write_netcdf
 
-    write_netcdf(ds, output)
+    try:
+        write_netcdf(ds, output)
+    except OSError as exc:
+        _os_error(exc, f"cannot write {output}")
     typer.echo(
         f"{int(ds.n_particles)} particles, {int(ds.n_steps)} steps in {float(ds.wall_time):.2f} s "
         f"({float(ds.particle_steps_per_second) / 1e6:.1f} M particle-steps/s); "
@@ -79,26 +151,38 @@ def case_command(
 
 def _load(study_file: Path, check: bool = True):
     """The study, checked (every case resolved and, with ``check``, buildable)."""
-    from .case import CaseError
-    from .study import StudyError, load_study, swept_label
+    from .study import StudyError, load_study
 
     try:
         study = load_study(study_file)
-        sizes = {}
-        if check:
-            from .scene import describe
-
-            for c in study.cases:
-                try:
-                    sizes[c.id] = describe(c.case)
-                except CaseError as exc:
-                    at = swept_label(c.swept)
-                    raise StudyError(
-                        study_file, exc.key, f"{exc.message} (in the case {at})"
-                    ) from None
+        sizes = _sizes(study) if check else {}
     except StudyError as exc:
         _fail(str(exc))
     return study, sizes
+
+
+def _sizes(study) -> dict:
+    """{case id: scene.describe(case)}, described once per swept point: the seeds of a point
+    share the lattice and the clock, and their voids differ only by chance, so each point's
+    first seed places its voids (which checks that the porosity can be reached) and stands
+    for the particle count of the others. A seed that cannot reach it fails alone in the run.
+    """
+    import json
+
+    from .case import CaseError
+    from .scene import describe
+    from .study import StudyError, in_case
+
+    sizes, memo = {}, {}
+    for c in study.cases:
+        key = json.dumps({k: v for k, v in c.case.items() if k != "seed"}, sort_keys=True)
+        try:
+            if key not in memo:
+                memo[key] = describe(c.case)
+        except CaseError as exc:
+            raise StudyError(study.path, exc.key, f"{exc.message}{in_case(c.swept)}") from None
+        sizes[c.id] = memo[key]
+    return sizes
 
 
 # the cost estimate of `plan`: site-steps per second of one core with rotation, fracture and
@@ -106,17 +190,33 @@ def _load(study_file: Path, check: bool = True):
 # with fracture and contacts; a small case (3,300 sites, 400 output samples) runs at about 6 M
 # in its time loop, the outputs weighing more. 8 M is between the two.
 PLAN_RATE = 8e6
+PLAN_ROWS = 40  # rows of the case table before it is cut (all with --all)
 
 
-@app.command("plan")
+def _seconds(s: float) -> str:
+    if s < 0.1:
+        return "under 0.1 s" if s > 0 else "0 s"
+    if s < 10:
+        return f"{s:.1f} s"
+    if s < 3600:
+        return f"{s:.0f} s"
+    return f"{s / 3600:.1f} h"
+
+
+@app.command(
+    "plan",
+    epilog="\b\nExamples:\n  lsmstudy plan studies/quick.toml\n  lsmstudy plan big.toml --all",
+)
 def plan_command(
     study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+    all_rows: Annotated[bool, typer.Option("--all", help="list every case")] = False,
 ) -> None:
     """List a study's cases, their size and estimated cost, without running anything."""
+    from .provenance import case_states
+    from .study import plural
+
     study, sizes = _load(study_file)
     keys = study.swept_keys
-    from .runner import case_states
-
     states = case_states(study)
     head = ["case", *keys, "particles", "steps", "est. core-s", "state"]
     rows = []
@@ -125,31 +225,41 @@ def plan_command(
         sz = sizes[c.id]
         cost = sz["n_sites"] * sz["n_steps"] / PLAN_RATE
         total += cost if states[c.id] != "done" else 0.0
-        rows.append(
-            [c.id, *[f"{c.swept[k]:g}" if isinstance(c.swept[k], float) else str(c.swept[k])
-                     for k in keys],
-             str(sz["n_particles"]), str(sz["n_steps"]), f"{cost:.1f}", states[c.id]]
-        )  # fmt: skip
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
-    typer.echo("  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)))
-    for r in rows:
-        typer.echo("  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)))
+        if all_rows or len(rows) < PLAN_ROWS:
+            rows.append(
+                [c.id, *[f"{c.swept[k]:g}" if isinstance(c.swept[k], float) else str(c.swept[k])
+                         for k in keys],
+                 str(sz["n_particles"]), str(sz["n_steps"]), f"{cost:.2g}", states[c.id]]
+            )  # fmt: skip
+    widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)) for r in rows]
+    if len(study.cases) > len(rows):
+        lines.append(f"... and {len(study.cases) - len(rows)} more (--all lists every case)")
+    typer.echo("\n".join(lines))
     import os
 
     cores = os.cpu_count() or 1
+    left = sum(1 for s in states.values() if s != "done")
     typer.echo(
-        f"{len(study.cases)} cases; still to run: about {total:.0f} core-seconds "
-        f"(~{total / cores:.0f} s on {cores} cores, at {PLAN_RATE / 1e6:.0f} M particle-steps/s "
-        "per core, plus about 0.3 s per case, 1 s per worker and 1 s to start the cluster)"
+        f"{plural(len(study.cases), 'case')}, {left} to run: about {_seconds(total)} of one "
+        f"core (~{_seconds(total / cores)} on {plural(cores, 'core')}, at "
+        f"{PLAN_RATE / 1e6:.0f} M particle-steps/s per core, plus about 0.3 s per case, 1 s per "
+        "worker and 1 s to start the cluster)"
     )
     typer.echo(f"results go to {study.cases_dir}/ and {study.output / 'study.nc'}")
 
 
-@app.command("run")
+@app.command(
+    "run",
+    epilog="\b\nExamples:\n  lsmstudy run studies/quick.toml --workers 2\n"
+    "  lsmstudy run study.toml --scheduler tcp://10.0.0.5:8786\n\n" + EXIT_CODES,
+)
 def run_command(
     study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
     workers: Annotated[
-        int, typer.Option(help="local worker processes (0: one per core, at most one per case)")
+        int,
+        typer.Option(min=0, help="local worker processes (0: one per core, at most one per case)"),
     ] = 0,
     scheduler: Annotated[
         str | None, typer.Option(help="address of a running dask scheduler, tcp://HOST:PORT")
@@ -157,13 +267,31 @@ def run_command(
     force: Annotated[bool, typer.Option(help="rerun cases that are already done")] = False,
     fail_fast: Annotated[bool, typer.Option(help="stop at the first failed case")] = False,
     threads: Annotated[
-        int, typer.Option(help="numba threads per case (0: the cores left per worker)")
+        int, typer.Option(min=0, help="numba threads per case (0: the cores left per worker)")
     ] = 0,
+    timeout: Annotated[
+        float, typer.Option(min=0.1, help="seconds to wait for --scheduler to answer")
+    ] = 20.0,
+    replace: Annotated[
+        bool,
+        typer.Option(help="take over a results folder that holds another study file's results"),
+    ] = False,
 ) -> None:
     """Run a study's cases (what is not done yet) and write study.nc."""
-    from .runner import StudyBusy, run_study
+    from .provenance import failure_line, ownership
+    from .runner import SchedulerUnreachable, StudyBusy, run_study
+    from .study import plural
 
-    study, _ = _load(study_file)
+    study, sizes = _load(study_file)
+    costs = {cid: sz["n_sites"] * sz["n_steps"] / PLAN_RATE for cid, sz in sizes.items()}
+    state, rec = ownership(study)
+    if state == "foreign" and not replace:
+        _fail(
+            f"{study_file}: {study.output} holds the results of another study file "
+            f"({rec.get('study_file')}); give this study its own [study] name or output, or "
+            "pass --replace to take the folder over",
+            5,
+        )
     try:
         summary = run_study(
             study,
@@ -173,12 +301,15 @@ def run_command(
             fail_fast=fail_fast,
             threads=threads or None,
             echo=typer.echo,
+            connect_timeout=timeout,
+            costs=costs,
         )
     except StudyBusy as exc:
         _fail(f"{study_file}: {exc}", 4)
-    from .runner import failure_line
-    from .study import plural
-
+    except SchedulerUnreachable as exc:
+        _fail(str(exc), 6)
+    except OSError as exc:
+        _os_error(exc, f"{study_file}: cannot write the results in {study.output}")
     typer.echo(
         f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
         f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
@@ -188,6 +319,11 @@ def run_command(
         typer.echo(f"  failed {cid} ({status}): {first}")
     if summary.failed:
         typer.echo(f"  (tracebacks in {study.cases_dir}/<id>.failed.json)")
+    if summary.orphans:
+        typer.echo(
+            f"{plural(summary.orphans, 'file')} in {study.cases_dir} belong to no case of this "
+            "study (an older version of the file?); 'lsmstudy prune' lists and deletes them"
+        )
     if summary.combined:
         typer.echo(f"wrote {summary.combined}")
     if summary.interrupted:
@@ -197,20 +333,33 @@ def run_command(
         raise typer.Exit(1)
 
 
-@app.command("status")
+def _print_table(ds, title: str) -> None:
+    from .report import SUMMARY_NOTE, format_table, summary
+
+    head, rows = summary(ds)
+    if not rows:
+        return
+    typer.echo(title)
+    typer.echo(format_table(head, rows))
+    typer.echo(f"({SUMMARY_NOTE})")
+
+
+@app.command("status", epilog="\b\nExample:\n  lsmstudy status studies/quick.toml\n\n" + EXIT_CODES)
 def status_command(
     study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+    table: Annotated[bool, typer.Option(help="the summary table per swept point")] = True,
 ) -> None:
-    """Report done, failed and missing cases, from the result files alone."""
-    from .runner import case_states, failure_line
-    from .study import swept_label
+    """Report done, failed and missing cases from the result files alone; exit 1 unless every
+    case is done."""
+    from .provenance import case_states, failure_line, orphans, ownership
+    from .study import plural, swept_label
 
     study, _ = _load(study_file, check=False)
     states = case_states(study)
     counts = {k: sum(1 for v in states.values() if v == k) for k in ("done", "failed", "missing")}
     typer.echo(
-        f"{study.name}: {len(states)} cases: {counts['done']} done, {counts['failed']} failed, "
-        f"{counts['missing']} missing ({study.cases_dir})"
+        f"{study.name}: {plural(len(states), 'case')}: {counts['done']} done, "
+        f"{counts['failed']} failed, {counts['missing']} missing ({study.cases_dir})"
     )
     for c in study.cases:
         if states[c.id] == "failed":
@@ -221,33 +370,183 @@ def status_command(
         typer.echo(f"  missing {c.id} [{swept_label(c.swept)}]")
     if len(missing) > 20:
         typer.echo(f"  ... and {len(missing) - 20} more missing")
+    state, rec = ownership(study)
+    nc = study.output / "study.nc"
+    if state == "foreign":
+        typer.echo(
+            f"note: {study.output} was last run by another study file ({rec.get('study_file')});"
+            " its study.nc and study.toml are not this study's"
+        )
+    elif state == "changed":
+        typer.echo(
+            f"note: the study file changed since its last run; {nc} is stale (run again to "
+            "compute the new cases and rewrite it)"
+        )
+    extra = orphans(study)
+    if extra:
+        typer.echo(
+            f"{plural(len(extra), 'file')} belong to no case of this study (an older version of "
+            "the file, or another study sharing the folder); 'lsmstudy prune' deletes them"
+        )
+    if table and counts["done"] and state == "same" and nc.exists():
+        from .combine import StaleResults, check_current
+        from .dataset import open_dataset
+
+        try:
+            check_current(study, nc)
+            _print_table(open_dataset(nc), f"summary per swept point (from {nc}):")
+        except StaleResults:
+            pass
+    if counts["failed"] or counts["missing"]:
+        raise typer.Exit(1)
 
 
-@app.command("report")
+def _study_nc(study: Path) -> Path:
+    from .combine import StaleResults, study_file_of
+    from .study import StudyError
+
+    try:
+        return study_file_of(study)
+    except StaleResults as exc:
+        _fail(str(exc), 5)
+    except StudyError as exc:
+        _fail(str(exc))
+
+
+@app.command(
+    "report",
+    epilog="\b\nExamples:\n  lsmstudy report studies/quick.toml\n"
+    "  lsmstudy report study.toml --x grains.size --hue porosity -o figs --format png,pdf\n"
+    "  lsmstudy report results/x/study.nc --case 3f2a",
+)
 def report_command(
     study: Annotated[Path, typer.Argument(help="study file (TOML) or its study.nc")],
     case: Annotated[
         str | None, typer.Option(help="case id (or a prefix) of the damage map")
     ] = None,
+    output: Annotated[
+        Path | None,
+        typer.Option("--output", "-o", help="folder of the figures (default: next to study.nc)"),
+    ] = None,
+    formats: Annotated[
+        str, typer.Option("--format", help="comma-separated: png, pdf, svg")
+    ] = "png",
+    x: Annotated[str | None, typer.Option("--x", help="swept parameter along x")] = None,
+    hue: Annotated[str | None, typer.Option(help="swept parameter of the colours")] = None,
+    facet: Annotated[str | None, typer.Option(help="swept parameter of the panels")] = None,
 ) -> None:
-    """Draw a study's summary plots (PNG) next to its results and print their paths."""
-    from .combine import study_file_of
+    """Draw a study's figures, write report.md (an index with a sentence per figure) and print
+    the summary table per swept point."""
+    from .report import ReportError, format_table, make_report
+
+    nc = _study_nc(study)
+    fmts = tuple(f.strip().lower().lstrip(".") for f in formats.split(",") if f.strip())
+    try:
+        rep = make_report(nc, case=case, out=output, formats=fmts, x=x, hue=hue, facet=facet)
+    except ReportError as exc:
+        _fail(str(exc))
+    except OSError as exc:
+        _os_error(exc, f"cannot write the report in {output or nc.parent}")
+    for f in rep.figures:
+        if f.skipped:
+            typer.echo(f"not drawn: {f.name}: {f.skipped}")
+        for p in f.paths:
+            typer.echo(f"wrote {p}")
+    typer.echo(f"wrote {rep.index}")
+    from .report import SUMMARY_NOTE
+
+    typer.echo("summary per swept point:")
+    typer.echo(format_table(*rep.table))
+    typer.echo(f"({SUMMARY_NOTE})")
+
+
+@app.command(
+    "show",
+    epilog="\b\nExamples:\n  lsmstudy show studies/quick.toml --case 3f2a\n"
+    "  lsmstudy show results/quick/cases/3f2a9c01b2d4.nc --map damage.png",
+)
+def show_command(
+    target: Annotated[Path, typer.Argument(help="a study file (with --case) or a case's .nc")],
+    case: Annotated[str | None, typer.Option(help="case id or a prefix of it")] = None,
+    damage_map: Annotated[
+        Path | None, typer.Option("--map", help="also draw the case's damage map (PNG, PDF, SVG)")
+    ] = None,
+) -> None:
+    """One case's record: its swept values, status, results, probes and (--map) damage map."""
     from .study import StudyError
 
-    try:
-        nc = study_file_of(study)
-    except StudyError as exc:
-        _fail(str(exc))
-    if not nc.exists():
-        _fail(f"{nc}: no such file; run the study first ('lsmstudy run')")
-    from .report import make_report
+    if target.suffix == ".nc":
+        path = target
+        if not path.is_file():
+            _fail(f"{path}: no such file")
+    else:
+        study, _ = _load(target, check=False)
+        if case is None:
+            _fail(f"{target}: give the case with --case ID (see 'lsmstudy status')")
+        matches = [c for c in study.cases if c.id.startswith(case)]
+        if len(matches) != 1:
+            _fail(f"{target}: --case {case!r} matches {len(matches)} cases of this study")
+        c = matches[0]
+        path = study.case_file(c.id)
+        if not path.exists():
+            from .provenance import failure
+
+            if study.failed_file(c.id).exists():
+                rec = failure(study, c.id)
+                typer.echo(f"case {c.id}: failed ({rec.get('status')})")
+                typer.echo(rec.get("message", ""))
+                raise typer.Exit(1)
+            _fail(f"case {c.id} has not run yet ({path} is missing)", 1)
+    from .report import describe_case
 
     try:
-        paths = make_report(nc, case=case)
-    except ValueError as exc:
+        text, fig = describe_case(path, damage_map)
+    except (StudyError, ValueError) as exc:
         _fail(str(exc))
-    for p in paths:
-        typer.echo(f"wrote {p}")
+    except OSError as exc:
+        _os_error(exc, f"cannot read {path} or write {damage_map}")
+    typer.echo(text)
+    if fig:
+        typer.echo(f"wrote {fig}")
+
+
+@app.command(
+    "prune", epilog="\b\nExamples:\n  lsmstudy prune study.toml\n  lsmstudy prune study.toml --yes"
+)
+def prune_command(
+    study_file: Annotated[Path, typer.Argument(help="study file (TOML)")],
+    yes: Annotated[bool, typer.Option("--yes", "-y", help="delete them (default: list)")] = False,
+) -> None:
+    """List (or, with --yes, delete) the files in the results folder that belong to no case of
+    this study: case files of an older version of the study file, and their damage maps."""
+    from .provenance import orphans
+    from .runner import StudyBusy, StudyLock
+    from .study import plural
+
+    study, _ = _load(study_file, check=False)
+    try:
+        with StudyLock(study.output) if study.output.exists() else _nothing():
+            extra = orphans(study)
+            for p in extra:
+                typer.echo(f"{'deleted' if yes else 'orphan'} {p}")
+                if yes:
+                    p.unlink()
+    except StudyBusy as exc:
+        _fail(f"{study_file}: {exc}", 4)
+    except OSError as exc:
+        _os_error(exc, f"cannot delete in {study.output}")
+    if not extra:
+        typer.echo(f"nothing to prune in {study.output}")
+    elif not yes:
+        typer.echo(f"{plural(len(extra), 'file')}; run with --yes to delete them")
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
 
 
 def _progress_printer():

@@ -1,10 +1,19 @@
 """The combined ``study.nc``: every case along a ``case`` dimension, and the N-D view of it.
 
-Per case: every scalar and time series of its own file (time and depth joined outer, NaN where
-a case has no sample), a ``status`` ("ok", "failed" or "missing"), the failure ``message``,
-the ``case_id`` and one coordinate per swept parameter (the paper's four as ``porosity``,
-``void_diameter``, ``impact_velocity`` and ``seed``; any other by its dotted key). Per-particle
-and per-void arrays stay in the case files (their sizes differ between cases).
+Per case: every scalar and time series of its own file (time joined outer, NaN where a case
+has no sample), a ``status`` ("ok", "failed" or "missing"), the failure ``message``, the
+``case_id`` and one coordinate per swept parameter (the paper's four, ``porosity``,
+``void_diameter``, ``impact_velocity`` and ``seed``, always, swept or not; any other swept one
+by its dotted key). Per-particle and per-void arrays stay in the case files (their sizes
+differ between cases).
+
+Grids that line up: probes and slabs are numbered, not placed by their depth, so that every
+case of a study shares the ``probe`` and ``slab`` coordinates whatever its sample length.
+``probe`` is 1..n (plane q sits at q / (n + 1) of the sample length) and ``slab`` is 0..m-1
+(from the impact face); their depths in metres, and as fractions of the sample length, are
+beside them per case: ``probe_depth(case, probe)``, ``probe_fraction(case, probe)``,
+``slab_depth(case, slab)``, ``slab_fraction(case, slab)``. A shorter sample has fewer slabs:
+its profile is NaN beyond its rear face.
 """
 
 from __future__ import annotations
@@ -15,11 +24,55 @@ from pathlib import Path
 import numpy as np
 
 from .case import param
-from .dataset import write_netcdf
-from .runner import case_states, failure, git_commit, now_iso, versions
-from .study import Study, coordinate_name, load_study
+from .dataset import open_dataset, write_netcdf
+from .provenance import (
+    case_states,
+    failure,
+    git_commit,
+    now_iso,
+    study_digest,
+    versions,
+)
+from .study import PAPER_KEYS, Study, StudyError, coordinate_name, load_study
 
 PER_CASE_ONLY = {"particle", "void"}
+
+
+class StaleResults(StudyError):
+    """``study.nc`` (or the folder) does not hold the results of this study file as it is."""
+
+
+def _numbered(ds):
+    """Probes and slabs by number, with their depths (m, and fraction of L) beside."""
+    length = float(ds["sample_length"]) if "sample_length" in ds else np.nan
+    if "probe" in ds.dims:
+        depth = ds["probe"].values
+        ds = ds.drop_vars("probe").assign_coords(
+            probe=("probe", np.arange(1, depth.size + 1, dtype=np.int32), PROBE_ATTRS)
+        )
+        ds["probe_depth"] = ("probe", depth, {"units": "m", "long_name": PROBE_LONG})
+        ds["probe_fraction"] = (
+            "probe",
+            depth / length,
+            {"units": "1", "long_name": "probe depth / sample length"},
+        )
+    if "depth" in ds.dims:
+        depth = ds["depth"].values
+        ds = ds.drop_vars("depth").rename_dims(depth="slab")
+        ds = ds.assign_coords(slab=("slab", np.arange(depth.size, dtype=np.int32), SLAB_ATTRS))
+        ds["slab_depth"] = ("slab", depth, {"units": "m", "long_name": SLAB_LONG})
+        ds["slab_fraction"] = (
+            "slab",
+            depth / length,
+            {"units": "1", "long_name": "slab centre depth / sample length"},
+        )
+    return ds
+
+
+PROBE_ATTRS = {"units": "1", "long_name": "probe plane number, 1 nearest the impact face"}
+PROBE_LONG = "depth of the probe plane below the impact face"
+SLAB_ATTRS = {"units": "1", "long_name": "damage-profile slab number, 0 at the impact face"}
+SLAB_LONG = "depth of the slab centre below the impact face"
 
 
 def reduced(ds):
@@ -29,10 +82,7 @@ def reduced(ds):
 
 
 def _open_case(path: Path):
-    import xarray as xr
-
-    with xr.open_dataset(path, engine="netcdf4") as ds:
-        return reduced(ds).load()
+    return reduced(open_dataset(path))
 
 
 def combine(study: Study, cache: dict | None = None):
@@ -46,9 +96,12 @@ def combine(study: Study, cache: dict | None = None):
     states = case_states(study)
     cache = cache or {}
     parts = []
+    reasons = [""] * len(study.cases)
     for c in study.cases:
         if states[c.id] == "done":
             ds = reduced(cache[c.id]) if c.id in cache else _open_case(study.case_file(c.id))
+            ds = _numbered(ds)
+            reasons[c.index] = str(ds.attrs.get("end_reason", "not recorded"))
             ds.attrs = {}
             parts.append(ds.expand_dims(case=[c.index]))
     if parts:
@@ -57,7 +110,7 @@ def combine(study: Study, cache: dict | None = None):
         )
     else:
         combined = xr.Dataset()
-    combined = combined.reindex(case=np.arange(len(study.cases)))
+    combined = combined.reindex(case=np.arange(len(study.cases), dtype=np.int32))
     combined["case"].attrs = {"long_name": "case number in the study's expansion order"}
     ids = [c.id for c in study.cases]
     combined = combined.assign_coords(
@@ -74,9 +127,27 @@ def combine(study: Study, cache: dict | None = None):
         np.array(message, dtype=object),
         {"long_name": "failure message (empty for a finished case)"},
     )
-    for key in study.swept_keys:
+    # the paper's four parameters are coordinates always (swept or not), then any other swept
+    keys = [k for k in PAPER_KEYS if k not in study.swept_keys] + study.swept_keys
+    combined["end_reason"] = (
+        "case",
+        np.array(reasons, dtype=object),
+        {"long_name": "why the run ended: settled, max_end_time or end_time (empty: no run)"},
+    )
+    combined["severe_damage_threshold"] = (
+        "case",
+        np.array([c.case["outputs"]["severe_damage"] for c in study.cases], dtype=float),
+        {
+            "units": "1",
+            "long_name": "outputs.severe_damage: threshold of damaged and shielded depth",
+        },
+    )
+    for key in keys:
         p = param(key)
-        values = [c.swept[key] for c in study.cases]
+        if key in study.swept_keys:
+            values = [c.swept[key] for c in study.cases]
+        else:
+            values = [_get(c.case, key) for c in study.cases]
         if p.kind == "bool":
             values = ["true" if v else "false" for v in values]
         arr = np.array(values, dtype=object if p.kind in ("str", "bool") else None)
@@ -87,6 +158,8 @@ def combine(study: Study, cache: dict | None = None):
         "Conventions": "CF-1.8",
         "title": f"lsmstudy study {study.name}",
         "history": f"{now_iso()} lsmstudy run {study.path}",
+        "study_digest": study_digest(study),
+        "study_path": str(study.path.resolve()),
         "source": "lsmstudy 2D lattice-spring model of plate impact",
         "study_name": study.name,
         "study_file": study.text,
@@ -99,16 +172,54 @@ def combine(study: Study, cache: dict | None = None):
     return combined
 
 
+def _get(case: dict, key: str):
+    section, _, name = key.rpartition(".")
+    return case[section][name] if section else case[name]
+
+
 def write_combined(study: Study, cache: dict | None = None) -> Path:
     return write_netcdf(combine(study, cache), study.output / "study.nc")
 
 
-def study_file_of(path: str | Path) -> Path:
-    """``study.nc`` of a study file, or the path itself if it is a netCDF file."""
+def check_current(study: Study, nc: Path) -> None:
+    """Raise StaleResults unless ``nc`` is this study file's ``study.nc``, as the file is now."""
+    if not nc.exists():
+        raise StaleResults(nc, "", "no such file; run the study first ('lsmstudy run')")
+    import netCDF4
+
+    with netCDF4.Dataset(nc) as f:
+        digest = getattr(f, "study_digest", None)
+        origin = getattr(f, "study_path", "an older lsmstudy")
+    if digest == study_digest(study):
+        return
+    if origin != str(study.path.resolve()):
+        raise StaleResults(
+            study.path,
+            "",
+            f"{nc} holds the results of another study file ({origin}) that writes to the same "
+            "folder; give one of them its own [study] name or output",
+        )
+    raise StaleResults(
+        study.path,
+        "",
+        f"the study file changed since {nc} was written (other cases); run it again "
+        "('lsmstudy run') to compute the new cases and rewrite study.nc",
+    )
+
+
+def study_file_of(path: str | Path, current: bool = True) -> Path:
+    """``study.nc`` of a study file (checked to be current), or the path itself if it is a
+    netCDF file."""
     path = Path(path)
     if path.suffix == ".nc":
+        if not path.is_file():
+            raise StudyError(path, "", "no such file")
         return path
-    return load_study(path).output / "study.nc"
+    study = load_study(path)
+    nc = study.output / "study.nc"
+    if current:
+        check_current(study, nc)
+    return nc
 
 
 def open_study(path: str | Path, grid: bool = True):
@@ -118,10 +229,7 @@ def open_study(path: str | Path, grid: bool = True):
     sweep factor is a dimension named by its (first) parameter; parameters zipped with it are
     coordinates along that dimension.
     """
-    import xarray as xr
-
-    with xr.open_dataset(study_file_of(path), engine="netcdf4") as ds:
-        ds = ds.load()
+    ds = open_dataset(study_file_of(path))
     if not grid:
         return ds
     factors = json.loads(ds.attrs.get("swept", "[]"))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +93,33 @@ def flatten_case(case: dict, prefix: str = "") -> dict:
     return out
 
 
+# CF: what kind of axis each coordinate is (CF-1.8 sections 4 and 5). ``depth`` and ``probe``
+# are distances below the impact face, which the 2D model's x runs along: a depth, positive
+# into the sample.
+CF_AXES = {
+    "time": {"standard_name": "time", "axis": "T"},
+    "depth": {"standard_name": "depth", "positive": "down", "axis": "Z"},
+    "probe": {"standard_name": "depth", "positive": "down", "axis": "Z"},
+}
+# CF time coordinates are "<unit> since <reference>": on disk, time since impact is seconds
+# since a nominal reference with calendar "none" (CF-1.8 4.4.1: no calendar, as for an
+# idealised run), so that no reader turns it into dates. lsmstudy reads it back as plain "s"
+# (:func:`open_dataset`); xarray's own open_dataset needs ``decode_times=False``.
+CF_TIME_UNITS = "s since 2000-01-01 00:00:00"
+
+
+def _cf_dtype(value: np.ndarray) -> np.ndarray:
+    """int64 (not a CF-1.8 type) as int32, unsigned as signed; bool as int8."""
+    if value.dtype == np.bool_:
+        return value.astype(np.int8)
+    if value.dtype.kind in "iu" and value.dtype.itemsize >= 4 and value.dtype != np.int32:
+        info = np.iinfo(np.int32)
+        if value.size and (value.min() < info.min or value.max() > info.max):
+            raise OverflowError(f"{value.max()} does not fit a netCDF int (int32)")
+        return value.astype(np.int32)
+    return value
+
+
 def make_dataset(data: dict, coords: dict, case: dict, attrs: dict | None = None):
     """An xarray Dataset from arrays named in VARIABLES, with the case in its attributes."""
     import xarray as xr
@@ -102,7 +128,8 @@ def make_dataset(data: dict, coords: dict, case: dict, attrs: dict | None = None
         if name not in VARIABLES:
             raise KeyError(f"{name!r} is not a declared output variable")
         dims, units, long_name = VARIABLES[name]
-        return xr.Variable(dims, np.asarray(value), {"units": units, "long_name": long_name})
+        meta = {"units": units, "long_name": long_name, **CF_AXES.get(name, {})}
+        return xr.Variable(dims, _cf_dtype(np.asarray(value)), meta)
 
     ds = xr.Dataset(
         {k: var(k, v) for k, v in data.items()},
@@ -117,14 +144,56 @@ def make_dataset(data: dict, coords: dict, case: dict, attrs: dict | None = None
     return ds
 
 
+def cf_encoding(ds) -> dict:
+    """netCDF encoding that CF-1.8 accepts: no int64, no _FillValue on a coordinate."""
+    enc = {}
+    for name, v in ds.variables.items():
+        e = {}
+        if v.dtype.kind in "iub" and v.dtype != np.int32 and v.dtype.itemsize >= 4:
+            e["dtype"] = "int32"
+        if name in ds.coords and v.dtype.kind in "fiu":
+            e["_FillValue"] = None
+        if e:
+            enc[name] = e
+    return enc
+
+
+def cf_view(ds):
+    """A shallow copy of ``ds`` as it goes to disk: CF types and the time axis's units."""
+    out = ds.copy()
+    for name, v in out.variables.items():
+        if v.dtype.kind in "iub" and v.dtype != np.int32 and v.dtype.itemsize >= 4:
+            out[name] = v.copy(data=_cf_dtype(np.asarray(v.values)))
+    if "time" in out.coords and out["time"].attrs.get("units") in ("s", CF_TIME_UNITS):
+        out["time"].attrs.update({**CF_AXES["time"], "units": CF_TIME_UNITS, "calendar": "none"})
+    for name in ("depth", "probe"):
+        if name in out.coords and out[name].ndim == 1 and out[name].attrs.get("units") == "m":
+            out[name].attrs.update(CF_AXES[name])
+    return out
+
+
+def open_dataset(path: str | os.PathLike):
+    """A case file or ``study.nc``, loaded, with ``time`` in plain seconds (units "s")."""
+    import xarray as xr
+
+    with xr.open_dataset(path, engine="netcdf4", decode_times=False) as ds:
+        ds = ds.load()
+    if "time" in ds.coords and ds["time"].attrs.get("units") == CF_TIME_UNITS:
+        ds["time"].attrs["units"] = "s"
+        ds["time"].attrs.pop("calendar", None)
+    return ds
+
+
 def write_netcdf(ds, path: str | os.PathLike) -> Path:
-    """Write atomically: a temporary file in the same folder, then an atomic rename."""
+    """Write atomically: a temporary file in the same folder (with the umask's mode, not
+    mkstemp's 0600), then an atomic rename. The file follows CF-1.8 (:func:`cf_view`)."""
+    from .provenance import temporary_beside
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
+    tmp = temporary_beside(path)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        disk = cf_view(ds)
+        disk.to_netcdf(tmp, engine="netcdf4", encoding=cf_encoding(disk))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

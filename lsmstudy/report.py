@@ -1,27 +1,322 @@
-"""Summary plots of a study (PNG, next to its results).
+"""A study's report: figures for any sweep, a summary table, and an index (``report.md``).
 
-- ``free_surface_velocity.png``: free-surface velocity histories, one panel per porosity,
-  one colour per impact velocity (each seed a thin line);
-- ``damage_profile.png``: damage against depth, one panel per impact velocity, one line per
-  porosity (mean over seeds, band: min to max);
-- ``shielding.png``: ``shielded_depth`` and ``damaged_depth`` against porosity, one line per
-  velocity (mean and standard deviation over seeds);
-- ``damage_fraction.png``: final damage fraction against impact velocity, one line per
-  porosity;
-- ``damage_map_<id>.png``: the final damage of every particle of one case at its rest position.
+The report reads ``study.nc`` (and, for the damage map, one case file); it never runs a
+simulation. Its layout comes from what the study swept:
 
-Parameters a study does not sweep are taken as one value; a plot needs finished cases.
+- ``x``: the parameter along the horizontal axis of the scalar figures (default: the impact
+  velocity if swept, else the first swept parameter that is not the seed);
+- ``hue``: one line (colour) per value (default: the next swept parameter);
+- ``facet``: one panel per value of every remaining swept parameter (together).
+
+Seeds are never a layout axis: every figure shows each seed (its own marker or line style)
+and their mean, with the spread (standard deviation) as error bars or a band, and says so. No
+figure averages over a parameter that varies. A figure that cannot be drawn meaningfully is
+not written, and the report says why (in the terminal and in ``report.md``).
+
+Figures (``<name>.png``, or the formats asked for):
+
+- ``free_surface_velocity``: free-surface velocity against time since impact, one panel per
+  value of ``x`` and the facets, one colour per ``hue`` value, one line style per seed;
+- ``damage_profile``: broken / initial bonds per slab against depth, panels and colours as
+  above; the line is the mean over seeds, the band their min to max, the dashed line the
+  severe-damage threshold (``outputs.severe_damage``) that defines damaged and shielded depth;
+- ``shielding``: shielded and damaged depth against ``x`` (mean and standard deviation over
+  seeds; each seed a small marker); the dotted line is the sample length; a point whose runs
+  have no severe damage anywhere has no shielded depth and is listed as such, not drawn;
+- ``damage_fraction``: final broken / initial bonds against ``x``, as ``shielding``;
+- ``damage_map_<id>``: every particle of one case at its rest position, coloured by its
+  broken / initial bonds; the case is the finished one with the largest final damage
+  fraction (the first in the study's order on a tie), or ``--case``.
 """
 
 from __future__ import annotations
 
+import json
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-PAPER = ("porosity", "impact_velocity", "seed", "void_diameter")
+FORMATS = ("png", "pdf", "svg")
+MAX_PANELS = 12
+SEED_MARKERS = "os^Dv<>pPX*h"
+SEED_STYLES = ["-", "--", ":", "-.", (0, (5, 1, 1, 1)), (0, (1, 3))]
+# what a layout axis prefers, in order, when the user does not choose
+PREFERRED_X = ("impact_velocity", "porosity", "void_diameter")
 
 
+class ReportError(ValueError):
+    """The report cannot be made as asked (names what is wrong)."""
+
+
+# -- reading ------------------------------------------------------------------------------
+def load(study_nc: Path):
+    """``study.nc``, loaded; a clear error for a file that is not one."""
+    from .dataset import open_dataset
+
+    try:
+        ds = open_dataset(study_nc)
+    except OSError as exc:
+        raise ReportError(f"{study_nc}: not a readable netCDF file ({exc})") from None
+    if "status" not in ds or "case" not in ds.dims:
+        hint = " (a single case's file: see it with 'lsmstudy show')" if "case" in ds.attrs else ""
+        raise ReportError(f"{study_nc}: not a study's study.nc{hint}")
+    return ds
+
+
+def final_value(ds, name: str) -> np.ndarray:
+    """Per case, the last non-NaN sample of a time series (runs of one study may end at
+    different times, so the union of their times is NaN-padded)."""
+    if name not in ds:
+        return np.full(ds.sizes["case"], np.nan)
+    values = ds[name].transpose("case", "time").values
+    out = np.full(values.shape[0], np.nan)
+    for i, row in enumerate(values):
+        ok = np.flatnonzero(np.isfinite(row))
+        if ok.size:
+            out[i] = row[ok[-1]]
+    return out
+
+
+def peak_value(ds, name: str) -> np.ndarray:
+    if name not in ds:
+        return np.full(ds.sizes["case"], np.nan)
+    values = ds[name].transpose("case", "time").values
+    with np.errstate(all="ignore"):
+        finite = np.isfinite(values).any(axis=1)
+        out = np.where(finite, np.nanmax(np.where(np.isfinite(values), values, -np.inf), 1), np.nan)
+    return out
+
+
+def per_case(ds, name: str, default=np.nan) -> np.ndarray:
+    """A per-case scalar, or ``default`` for every case where the files do not hold it."""
+    if name in ds and ds[name].dims == ("case",):
+        return ds[name].values.astype(float)
+    return np.full(ds.sizes["case"], default, dtype=float)
+
+
+# -- layout -------------------------------------------------------------------------------
+@dataclass
+class Layout:
+    """Which swept parameter goes where (coordinate names of ``study.nc``)."""
+
+    factors: list  # [[lead, zipped...], ...], the study's sweep factors
+    x: str | None
+    hue: str | None
+    facets: list = field(default_factory=list)
+    seeds: bool = False  # the study sweeps seeds
+
+    @property
+    def varying(self) -> list[str]:
+        return [n for n in (self.x, self.hue, *self.facets) if n]
+
+
+def factor_names(ds) -> list[list[str]]:
+    return json.loads(ds.attrs.get("swept", "[]"))
+
+
+def choose_layout(ds, x=None, hue=None, facet=None) -> Layout:
+    factors = factor_names(ds)
+    leads = [f[0] for f in factors if f[0] != "seed"]
+    names = {n: f[0] for f in factors for n in f}  # a zipped name stands for its factor
+    seeds = any(f[0] == "seed" for f in factors)
+    chosen = {}
+    for role, name in (("x", x), ("hue", hue), ("facet", facet)):
+        if name is None:
+            continue
+        if name == "seed":
+            raise ReportError(
+                f"--{role} seed: seeds are never a layout axis; each figure shows every seed "
+                "and their mean and spread"
+            )
+        if name not in names:
+            known = ", ".join(n for f in factors for n in f if n != "seed") or "none"
+            raise ReportError(f"--{role} {name}: not a swept parameter of this study ({known})")
+        if names[name] in chosen.values():
+            raise ReportError(f"--{role} {name}: already used for another axis")
+        chosen[role] = names[name]
+    rest = [n for n in leads if n not in chosen.values()]
+    if "x" not in chosen and rest:
+        pick = next((n for n in PREFERRED_X if n in rest), rest[0])
+        chosen["x"] = pick
+        rest.remove(pick)
+    if "hue" not in chosen and rest:
+        pick = next((n for n in rest if n != "facet"), rest[0])
+        chosen["hue"] = pick
+        rest.remove(pick)
+    facets = [chosen["facet"]] if "facet" in chosen else []
+    facets += rest
+    return Layout(factors, chosen.get("x"), chosen.get("hue"), facets, seeds)
+
+
+def _zipped(layout: Layout, lead: str) -> list[str]:
+    for f in layout.factors:
+        if f[0] == lead:
+            return f
+    return [lead]
+
+
+def _scale(ds, name: str) -> tuple[float, str]:
+    """(factor, unit) to show a coordinate in: lengths in um or mm, others in SI."""
+    unit = ds[name].attrs.get("units", "") if name in ds.variables else ""
+    if unit == "m":
+        values = np.abs(ds[name].values.astype(float))
+        big = np.nanmax(values) if values.size and np.isfinite(values).any() else 0.0
+        return (1e3, "mm") if big >= 1e-3 else (1e6, "um")
+    if unit == "m s-1":
+        return 1.0, "m/s"
+    return 1.0, "" if unit in ("1", "") else unit
+
+
+def _value_text(ds, name: str, value) -> str:
+    if isinstance(value, str):
+        return value
+    factor, unit = _scale(ds, name)
+    return f"{float(value) * factor:g}" + (f" {unit}" if unit else "")
+
+
+def point_label(ds, layout: Layout, lead: str, value) -> str:
+    """``impact velocity 600 m/s`` or, for a zip group, every zipped parameter's value."""
+    i = int(np.flatnonzero(_match(ds[lead].values, value))[0])
+    parts = []
+    for name in _zipped(layout, lead):
+        parts.append(f"{_pretty(name)} {_value_text(ds, name, ds[name].values[i])}")
+    return ", ".join(parts)
+
+
+def _pretty(name: str) -> str:
+    return name.replace("_", " ")
+
+
+def axis_label(ds, name: str) -> str:
+    _, unit = _scale(ds, name)
+    return _pretty(name) + (f" ({unit})" if unit else "")
+
+
+def _match(values: np.ndarray, value) -> np.ndarray:
+    if isinstance(value, str) or values.dtype.kind in "OUS":
+        return values.astype(str) == str(value)
+    return np.isclose(values.astype(float), float(value), rtol=1e-12, atol=0.0)
+
+
+def levels(ds, name: str | None) -> list:
+    """The values a layout axis takes, in sorted order ([None] for no axis)."""
+    if name is None:
+        return [None]
+    values = ds[name].values
+    if values.dtype.kind in "OUS":
+        return list(dict.fromkeys(values.astype(str)))
+    return sorted(set(values.astype(float).tolist()))
+
+
+def select(ds, ok: np.ndarray, *points: dict) -> np.ndarray:
+    """Indices of the ``ok`` cases with the given coordinate values (a None name or value:
+    any)."""
+    mask = ok.copy()
+    fixed = {k: v for p in points for k, v in p.items()}
+    for name, value in fixed.items():
+        if name is not None and value is not None:
+            mask &= _match(ds[name].values, value)
+    return np.flatnonzero(mask)
+
+
+def facet_points(ds, layout: Layout) -> list[dict]:
+    """Every combination of the facet parameters' values that has cases."""
+    combos = [{}]
+    for name in layout.facets:
+        combos = [{**c, name: v} for c in combos for v in levels(ds, name)]
+    return combos
+
+
+def seeds_of(ds, idx: np.ndarray) -> list:
+    if "seed" in ds.coords:
+        return [int(s) for s in ds["seed"].values[idx]]
+    return [0] * len(idx)
+
+
+# -- the summary table --------------------------------------------------------------------
+def _mean_spread(values: np.ndarray, scale: float, fmt: str) -> str:
+    values = values[np.isfinite(values)] * scale
+    if values.size == 0:
+        return "-"
+    if values.size == 1:
+        return format(values[0], fmt)
+    return f"{format(values.mean(), fmt)} ± {format(values.std(ddof=1), fmt)}"
+
+
+def summary(ds, layout: Layout | None = None) -> tuple[list[str], list[list[str]]]:
+    """One row per swept point (every swept parameter but the seed): mean ± standard
+    deviation over the point's finished seeds of shielded and damaged depth (mm), final damage
+    fraction, peak free-surface velocity (m/s), and how many runs settled."""
+    layout = layout or choose_layout(ds)
+    status = ds["status"].values.astype(str)
+    ok = status == "ok"
+    shielded = per_case(ds, "shielded_depth")
+    damaged = per_case(ds, "damaged_depth")
+    severe = per_case(ds, "severe_fracture")
+    settled = per_case(ds, "settled")
+    fraction = final_value(ds, "damage_fraction")
+    peak = peak_value(ds, "free_surface_velocity")
+    names = layout.varying
+    head = [_pretty(n) for n in names] + list(SUMMARY_COLUMNS)
+    rows = []
+    points = [{}]
+    for name in names:
+        points = [{**p, name: v} for p in points for v in levels(ds, name)]
+    for point in points:
+        every = select(ds, np.ones_like(ok), point)
+        if every.size == 0:
+            continue
+        idx = select(ds, ok, point)
+        row = [_value_text(ds, n, point[n]) for n in names]
+        row.append(f"{idx.size}/{every.size}")
+        if idx.size == 0:
+            bad = sorted(set(status[every]))
+            rows.append(row + [f"({', '.join(bad)})"] + [""] * 4)
+            continue
+        none = idx[severe[idx] == 0]
+        with_severe = idx[severe[idx] != 0]
+        if none.size == idx.size:
+            text = "no severe damage"
+        else:
+            text = _mean_spread(shielded[with_severe], 1e3, ".3f")
+            if none.size:
+                text += f" ({none.size} of {idx.size}: no severe damage)"
+        row.append(text)
+        row.append(_mean_spread(damaged[idx], 1e3, ".3f"))
+        row.append(_mean_spread(fraction[idx], 1.0, ".4f"))
+        row.append(_mean_spread(peak[idx], 1.0, ".1f"))
+        known = np.isfinite(settled[idx])
+        row.append(
+            f"{int(np.sum(settled[idx][known] == 1))}/{idx.size}" if known.any() else "not recorded"
+        )
+        rows.append(row)
+    return head, rows
+
+
+def format_table(head: list[str], rows: list[list[str]], markdown: bool = False) -> str:
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(head)
+    ]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip()]
+    lines += ["  ".join(v.ljust(w) for v, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    return "\n".join(lines)
+
+
+SUMMARY_COLUMNS = ("seeds ok", "shielded depth (mm)", "damaged depth (mm)", "damage fraction",
+                   "peak free-surface v (m/s)", "settled")  # fmt: skip
+SUMMARY_NOTE = (
+    "mean ± standard deviation over each point's finished seeds; 'no severe damage': no slab "
+    "reached the severe-damage threshold, so there is no shielded depth, which is not shielding"
+)
+
+
+# -- figures ------------------------------------------------------------------------------
 def _plt():
     import matplotlib
 
@@ -31,219 +326,529 @@ def _plt():
     return plt
 
 
-def _values(ds, name):
-    if name in ds.coords:
-        return np.unique(ds[name].values)
-    return np.array([np.nan])
+@dataclass
+class Figure:
+    name: str
+    text: str
+    paths: list = field(default_factory=list)
+    skipped: str = ""
 
 
-def _select(ds, **kw):
-    """Cases (indices along ``case``) matching the given coordinate values (NaN: any)."""
-    mask = ds["status"].values == "ok"
-    for name, value in kw.items():
-        if name in ds.coords and value == value:
-            mask &= np.isclose(ds[name].values.astype(float), float(value))
-    return np.flatnonzero(mask)
+def _colours(plt, n: int, cmap: str = "viridis"):
+    return plt.get_cmap(cmap)(np.linspace(0.0, 0.85, max(n, 1)))
 
 
-def _label(name, value):
-    if value != value:
-        return "all"
-    if name == "porosity":
-        return f"porosity {value:g}"
-    if name == "impact_velocity":
-        return f"{value:g} m/s"
-    return f"{name} {value:g}"
+def _grid(plt, n: int, width: float = 4.2, height: float = 3.4):
+    cols = min(n, 4)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(
+        rows, cols, figsize=(width * cols, height * rows + 0.6), squeeze=False, sharey=True
+    )
+    axes = list(axes.ravel())
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n]
 
 
-def _panel_row(plt, n: int):
-    """A row of n panels sharing the y axis: (figure, list of axes)."""
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), sharey=True, squeeze=False)
-    return fig, list(axes[0])
-
-
-def _save(fig, path: Path, plt, dpi: int = 120) -> Path:
+def _save(fig, out: Path, name: str, formats, plt, dpi: int = 120) -> list[Path]:
     fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    paths = []
+    for fmt in formats:
+        path = out / f"{name}.{fmt}"
+        fig.savefig(path, dpi=dpi)
+        paths.append(path)
     plt.close(fig)
-    return path
+    return paths
 
 
-def plot_free_surface(ds, out: Path, plt) -> Path:
-    porosities = _values(ds, "porosity")
-    velocities = _values(ds, "impact_velocity")
-    fig, axes = _panel_row(plt, len(porosities))
-    colours = plt.cm.viridis(np.linspace(0, 0.85, len(velocities)))
+def _title(ds, what: str) -> str:
+    return f"{ds.attrs.get('study_name', 'study')}: {what}"
+
+
+def _panel_title(ds, layout, point: dict) -> str:
+    parts = [point_label(ds, layout, n, v) for n, v in point.items() if v is not None]
+    return "; ".join(parts) if parts else "all cases"
+
+
+def _seed_legend(ax, seeds: list, kind: str, extra=()) -> None:
+    """A key that tells the seeds apart (markers or line styles), with the mean's symbol and
+    any reference lines (``extra``: (label, line style) pairs)."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    if kind == "marker":
+        label = "mean ± s.d. over seeds" if len(seeds) > 1 else "value"
+        handles.append(Line2D([], [], color="k", marker="o", mfc="white", ls="-", label=label))
+    for k, s in enumerate(seeds if len(seeds) > 1 else []):
+        if kind == "marker":
+            handles.append(Line2D([], [], color="grey", ls="", marker=SEED_MARKERS[k % 12],
+                                  ms=4, label=f"seed {s}"))  # fmt: skip
+        else:
+            handles.append(Line2D([], [], color="grey", ls=SEED_STYLES[k % 6], label=f"seed {s}"))
+    for label, style in extra:
+        handles.append(Line2D([], [], color="grey", ls=style, lw=0.9, label=label))
+    if handles:
+        leg = ax.legend(handles=handles, fontsize=7, loc="lower right", title="key",
+                        title_fontsize=7, framealpha=0.8)  # fmt: skip
+        ax.add_artist(leg)
+
+
+def plot_histories(ds, layout, out, formats, plt) -> Figure:
+    """Free-surface velocity histories: a panel per x and facet value, a colour per hue."""
+    fig_doc = Figure(
+        "free_surface_velocity",
+        "Free-surface velocity (mean x-velocity of the rear row) against time since impact; "
+        "one panel per "
+        + (" and ".join(_pretty(n) for n in [layout.x, *layout.facets] if n) or "study")
+        + (f", one colour per {_pretty(layout.hue)}" if layout.hue else "")
+        + ", one line style per seed (each run drawn, nothing averaged).",
+    )
+    ok = ds["status"].values.astype(str) == "ok"
+    panels = [{layout.x: v, **f} for v in levels(ds, layout.x) for f in facet_points(ds, layout)]
+    panels = [p for p in panels if select(ds, ok, p).size]
+    if len(panels) > MAX_PANELS:
+        fig_doc.skipped = (
+            f"{len(panels)} panels (more than {MAX_PANELS}); choose fewer with --x, --hue and "
+            "--facet, or use open_study"
+        )
+        return fig_doc
+    hues = levels(ds, layout.hue)
+    colours = _colours(plt, len(hues))
+    all_seeds = sorted(set(seeds_of(ds, np.flatnonzero(ok))))
+    fig, axes = _grid(plt, len(panels))
     t = ds["time"].values * 1e9
-    for ax, p in zip(axes, porosities, strict=True):
-        for colour, v in zip(colours, velocities, strict=True):
-            for k, i in enumerate(_select(ds, porosity=p, impact_velocity=v)):
-                fsv = ds["free_surface_velocity"].isel(case=i).values
-                ax.plot(
-                    t,
-                    fsv,
-                    color=colour,
-                    lw=1.0,
-                    label=_label("impact_velocity", v) if k == 0 else None,
-                )
-        ax.set_title(_label("porosity", p))
+    for ax, point in zip(axes, panels, strict=True):
+        for colour, h in zip(colours, hues, strict=True):
+            idx = select(ds, ok, point, {layout.hue: h})
+            for k, i in enumerate(idx):
+                s = seeds_of(ds, np.array([i]))[0]
+                label = point_label(ds, layout, layout.hue, h) if layout.hue and k == 0 else None
+                ax.plot(t, ds["free_surface_velocity"].isel(case=i).values, color=colour,
+                        lw=1.0, ls=SEED_STYLES[all_seeds.index(s) % 6], label=label)  # fmt: skip
+        ax.set_title(_panel_title(ds, layout, point), fontsize=9)
         ax.set_xlabel("time since impact (ns)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("free-surface velocity (m/s)")
-    axes[-1].legend(title="impact velocity", fontsize=8)
-    return _save(fig, out / "free_surface_velocity.png", plt)
+    if layout.hue:
+        axes[-1].legend(fontsize=7, title=_pretty(layout.hue), title_fontsize=7, loc="upper left")
+    if layout.seeds and len(all_seeds) > 1:
+        _seed_legend(axes[0], all_seeds, "line")
+    fig.suptitle(_title(ds, "free-surface velocity"))
+    fig_doc.paths = _save(fig, out, fig_doc.name, formats, plt)
+    return fig_doc
 
 
-def plot_damage_profiles(ds, out: Path, plt) -> Path:
-    porosities = _values(ds, "porosity")
-    velocities = _values(ds, "impact_velocity")
-    fig, axes = _panel_row(plt, len(velocities))
-    colours = plt.cm.plasma(np.linspace(0, 0.8, len(porosities)))
-    depth = ds["depth"].values * 1e3
-    for ax, v in zip(axes, velocities, strict=True):
-        for colour, p in zip(colours, porosities, strict=True):
-            sel = _select(ds, porosity=p, impact_velocity=v)
-            if sel.size == 0:
+def plot_profiles(ds, layout, out, formats, plt) -> Figure:
+    fig_doc = Figure(
+        "damage_profile",
+        "Broken / initial bonds per slab against depth below the impact face, at the end of "
+        "each run; the line is the mean over seeds, the band the seeds' min to max; the dashed "
+        "line is the severe-damage threshold (outputs.severe_damage) that defines damaged and "
+        "shielded depth.",
+    )
+    if "damage_profile" not in ds or not np.isfinite(ds["damage_profile"].values).any():
+        fig_doc.skipped = "no finished case has a damage profile"
+        return fig_doc
+    ok = ds["status"].values.astype(str) == "ok"
+    panels = [{layout.x: v, **f} for v in levels(ds, layout.x) for f in facet_points(ds, layout)]
+    panels = [p for p in panels if select(ds, ok, p).size]
+    if len(panels) > MAX_PANELS:
+        fig_doc.skipped = f"{len(panels)} panels (more than {MAX_PANELS}); choose --x/--facet"
+        return fig_doc
+    hues = levels(ds, layout.hue)
+    colours = _colours(plt, len(hues), "plasma")
+    fig, axes = _grid(plt, len(panels))
+    profile = ds["damage_profile"].transpose("case", "slab").values
+    depth = ds["slab_depth"].transpose("case", "slab").values
+    threshold = per_case(ds, "severe_damage_threshold", 0.5)
+    drawn_threshold = drawn_band = False
+    for ax, point in zip(axes, panels, strict=True):
+        for colour, h in zip(colours, hues, strict=True):
+            idx = select(ds, ok, point, {layout.hue: h})
+            if idx.size == 0:
                 continue
-            prof = ds["damage_profile"].isel(case=sel).values
-            ax.plot(depth, np.nanmean(prof, axis=0), color=colour, label=_label("porosity", p))
-            if sel.size > 1:
-                ax.fill_between(
-                    depth, np.nanmin(prof, 0), np.nanmax(prof, 0), color=colour, alpha=0.2
-                )
-        severe = ds.attrs.get("severe_damage", 0.5)
-        ax.axhline(severe, color="grey", ls="--", lw=0.8)
-        ax.set_title(_label("impact_velocity", v))
+            # the seeds of one point share a lattice, so their slabs line up
+            x = np.nanmean(depth[idx], axis=0) * 1e3
+            mean = np.nanmean(profile[idx], axis=0)
+            label = point_label(ds, layout, layout.hue, h) if layout.hue else ""
+            if idx.size > 1:
+                label += f" (mean of {idx.size} seeds)" if label else f"mean of {idx.size} seeds"
+            ax.plot(x, mean, color=colour, label=label or "one run")
+            if idx.size > 1:
+                band = None if drawn_band else "min to max over seeds"
+                drawn_band = True
+                ax.fill_between(x, np.nanmin(profile[idx], 0), np.nanmax(profile[idx], 0),
+                                color=colour, alpha=0.2, lw=0, label=band)  # fmt: skip
+        level = float(np.nanmedian(threshold[select(ds, ok, point)]))
+        ax.axhline(level, color="grey", ls="--", lw=0.8,
+                   label=None if drawn_threshold else f"severe damage ({level:g})")  # fmt: skip
+        drawn_threshold = True
+        ax.set_title(_panel_title(ds, layout, point), fontsize=9)
         ax.set_xlabel("depth below the impact face (mm)")
         ax.set_ylim(0, 1.02)
+        ax.set_xlim(left=0)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("broken / initial bonds")
-    axes[-1].legend(fontsize=8)
-    return _save(fig, out / "damage_profile.png", plt)
+    axes[0].legend(fontsize=7, loc="upper right")
+    note = "band: min to max over seeds" if layout.seeds else ""
+    fig.suptitle(
+        _title(ds, "damage profile at the end of the run") + (f" ({note})" if note else "")
+    )
+    fig_doc.paths = _save(fig, out, fig_doc.name, formats, plt)
+    return fig_doc
 
 
-def plot_shielding(ds, out: Path, plt) -> Path:
-    porosities = _values(ds, "porosity")
-    velocities = _values(ds, "impact_velocity")
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), sharey=True)
-    colours = plt.cm.viridis(np.linspace(0, 0.85, len(velocities)))
-    length = float(np.nanmax(ds["sample_length"].values)) * 1e3
-    for ax, name, title in (
-        (axes[0], "shielded_depth", "shielded depth"),
-        (axes[1], "damaged_depth", "damaged depth"),
-    ):
-        for colour, v in zip(colours, velocities, strict=True):
-            mean, std, xs = [], [], []
-            for p in porosities:
-                sel = _select(ds, porosity=p, impact_velocity=v)
-                if sel.size == 0:
-                    continue
-                vals = ds[name].isel(case=sel).values * 1e3
-                # porosity not swept: the porosity the cases were built with
-                xs.append(p if p == p else float(ds["measured_porosity"].isel(case=sel).mean()))
-                mean.append(np.mean(vals))
-                std.append(np.std(vals))
-            ax.errorbar(xs, mean, yerr=std, color=colour, marker="o", capsize=3,
-                        label=_label("impact_velocity", v))  # fmt: skip
-        ax.axhline(length, color="grey", ls=":", lw=0.8)
-        ax.set_title(f"{title} (mean and spread over seeds)")
-        ax.set_xlabel("porosity")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("depth (mm)")
-    axes[0].legend(fontsize=8)
-    return _save(fig, out / "shielding.png", plt)
-
-
-def plot_damage_fraction(ds, out: Path, plt) -> Path:
-    porosities = _values(ds, "porosity")
-    velocities = _values(ds, "impact_velocity")
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    colours = plt.cm.plasma(np.linspace(0, 0.8, len(porosities)))
-    for colour, p in zip(colours, porosities, strict=True):
-        mean, std, xs = [], [], []
-        for v in velocities:
-            sel = _select(ds, porosity=p, impact_velocity=v)
-            if sel.size == 0:
+def _scalar_panels(ds, layout, ax, values, scale, ok, facet, hues, colours, seeds, plt):
+    """One scalar against x on one axes: per hue, mean ± std over seeds, each seed a marker."""
+    xs_all = levels(ds, layout.x)
+    numeric = not isinstance(xs_all[0], str)
+    positions = {v: (float(v) * _scale(ds, layout.x)[0] if numeric else k)
+                 for k, v in enumerate(xs_all)}  # fmt: skip
+    span = (max(positions.values()) - min(positions.values())) or 1.0
+    for j, (colour, h) in enumerate(zip(colours, hues, strict=True)):
+        xs, mean, std = [], [], []
+        for v in xs_all:
+            idx = select(ds, ok, facet, {layout.x: v, layout.hue: h})
+            vals = values[idx]
+            finite = np.isfinite(vals)
+            if not finite.any():
                 continue
-            vals = ds["damage_fraction"].isel(case=sel, time=-1).values
-            xs.append(v)
-            mean.append(np.nanmean(vals))
-            std.append(np.nanstd(vals))
-        ax.errorbar(xs, mean, yerr=std, color=colour, marker="o", capsize=3,
-                    label=_label("porosity", p))  # fmt: skip
-    ax.set_xlabel("impact velocity (m/s)")
-    ax.set_ylabel("final damage fraction (broken / initial bonds)")
-    ax.set_ylim(bottom=0)
+            xs.append(positions[v])
+            mean.append(np.mean(vals[finite]) * scale)
+            std.append(np.std(vals[finite], ddof=1) * scale if finite.sum() > 1 else 0.0)
+            if layout.seeds:
+                # each seed a little apart along x, so that equal values stay visible
+                for i, val in zip(idx[finite], vals[finite], strict=True):
+                    k = seeds.index(seeds_of(ds, np.array([i]))[0])
+                    offset = ((j - (len(hues) - 1) / 2) * 0.015
+                              + (k - (len(seeds) - 1) / 2) * 0.01) * span  # fmt: skip
+                    ax.plot(positions[v] + offset, val * scale, ls="", ms=3.5, alpha=0.8,
+                            marker=SEED_MARKERS[k % 12], color=colour, zorder=3)  # fmt: skip
+        if xs:
+            label = point_label(ds, layout, layout.hue, h) if layout.hue else None
+            ax.errorbar(xs, mean, yerr=std if layout.seeds else None, color=colour, marker="o",
+                        capsize=3, lw=1.2, label=label, ms=5, mfc="white")  # fmt: skip
+    if not numeric:
+        ax.set_xticks(list(positions.values()), [str(v) for v in xs_all])
+    ax.set_xlabel(axis_label(ds, layout.x))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, out / "damage_fraction.png", plt)
+
+
+def _scalar_figure(ds, layout, out, formats, plt, name, quantities, what, text, key=()) -> Figure:
+    fig_doc = Figure(name, text)
+    if layout.x is None:
+        fig_doc.skipped = (
+            "the study sweeps no parameter but the seed, so there is nothing to plot these "
+            "against; see the summary table"
+        )
+        return fig_doc
+    ok = ds["status"].values.astype(str) == "ok"
+    facets = [f for f in facet_points(ds, layout) if select(ds, ok, f).size]
+    n = len(facets) * len(quantities)
+    if n > MAX_PANELS:
+        fig_doc.skipped = f"{n} panels (more than {MAX_PANELS}); choose --x, --hue and --facet"
+        return fig_doc
+    hues = levels(ds, layout.hue)
+    colours = _colours(plt, len(hues))
+    seeds = sorted(set(seeds_of(ds, np.flatnonzero(ok))))
+    fig, axes = _grid(plt, n)
+    k = 0
+    for facet in facets:
+        for qname, title, scale, ylabel, extra in quantities:
+            ax = axes[k]
+            k += 1
+            values = qname(ds) if callable(qname) else per_case(ds, qname)
+            _scalar_panels(ds, layout, ax, values, scale, ok, facet, hues, colours, seeds, plt)
+            if extra:
+                extra(ds, ax, ok, facet)
+            head = title + (f"; {_panel_title(ds, layout, facet)}" if facet else "")
+            ax.set_title(head, fontsize=9)
+            ax.set_ylabel(ylabel)
+            ax.set_ylim(bottom=0)
+    if layout.hue:
+        axes[0].legend(fontsize=7, title=_pretty(layout.hue), title_fontsize=7, loc="upper left")
+    _seed_legend(axes[-1], seeds if layout.seeds else [], "marker", key)
+    spread = "; mean ± standard deviation over seeds" if layout.seeds else ""
+    fig.suptitle(_title(ds, what) + spread)
+    fig_doc.paths = _save(fig, out, name, formats, plt)
+    return fig_doc
+
+
+def _sample_length_line(ds, ax, ok, facet) -> None:
+    idx = select(ds, ok, facet)
+    lengths = sorted(set(np.round(per_case(ds, "sample_length")[idx] * 1e3, 9)))
+    for k, length in enumerate(lengths):
+        ax.axhline(length, color="grey", ls=":", lw=0.9,
+                   label="sample length" if k == 0 else None)  # fmt: skip
+
+
+def _no_severe_note(layout):
+    """Runs with no severe damage have no shielded depth: counted in the panel, not drawn."""
+
+    def note(ds, ax, ok, facet) -> None:
+        _sample_length_line(ds, ax, ok, facet)
+        severe = per_case(ds, "severe_fracture")
+        idx = select(ds, ok, facet)
+        none = idx[severe[idx] == 0]
+        if none.size:
+            at = sorted({_value_text(ds, layout.x, v) for v in ds[layout.x].values[none]})
+            ax.text(0.02, 0.02, f"no severe damage (no shielded depth): {none.size} of "
+                    f"{idx.size} runs, at {', '.join(at)}", transform=ax.transAxes, fontsize=7,
+                    color="firebrick", va="bottom", wrap=True)  # fmt: skip
+
+    return note
+
+
+def plot_shielding(ds, layout, out, formats, plt) -> Figure:
+    def shielded(d):
+        values = per_case(d, "shielded_depth").copy()
+        values[per_case(d, "severe_fracture") == 0] = np.nan
+        return values
+
+    return _scalar_figure(
+        ds, layout, out, formats, plt, "shielding",
+        [(shielded, "shielded depth", 1e3, "depth (mm)", _no_severe_note(layout)),
+         ("damaged_depth", "damaged depth", 1e3, "depth (mm)", _sample_length_line)],
+        "shielded and damaged depth",
+        "Shielded depth (the run of slabs free of severe fracture ending at the rear face) and "
+        "damaged depth (the run of severely damaged slabs from the impact face) against "
+        f"{_pretty(layout.x or '-')}; open circles and error bars: mean ± standard deviation "
+        "over seeds, small markers: each seed; dotted: the sample length. Runs with no severe "
+        "damage anywhere have no shielded depth and are counted in the panel, not drawn.",
+        key=[("sample length", ":")],
+    )  # fmt: skip
+
+
+def plot_damage_fraction(ds, layout, out, formats, plt) -> Figure:
+    return _scalar_figure(
+        ds, layout, out, formats, plt, "damage_fraction",
+        [(lambda d: final_value(d, "damage_fraction"), "final damage fraction", 1.0,
+          "broken / initial bonds", None)],
+        "final damage fraction",
+        "Broken / initial bonds of the target at the end of each run against "
+        f"{_pretty(layout.x or '-')}; open circles and error bars: mean ± standard deviation "
+        "over seeds, small markers: each seed.",
+    )  # fmt: skip
 
 
 def default_case(ds) -> int:
-    """The case of the damage map: the most porous at the highest velocity, first seed."""
-    ok = np.flatnonzero(ds["status"].values == "ok")
-    key = []
-    for i in ok:
-        p = float(ds["porosity"].values[i]) if "porosity" in ds.coords else 0.0
-        v = float(ds["impact_velocity"].values[i]) if "impact_velocity" in ds.coords else 0.0
-        key.append((p, v, -i))
-    return int(ok[max(range(len(ok)), key=lambda k: key[k])])
+    """The damage map's case: the finished case with the largest final damage fraction (the
+    first in the study's order on a tie)."""
+    ok = np.flatnonzero(ds["status"].values.astype(str) == "ok")
+    fraction = final_value(ds, "damage_fraction")[ok]
+    fraction = np.where(np.isfinite(fraction), fraction, -1.0)
+    return int(ok[int(np.argmax(fraction))])
 
 
-def plot_damage_map(case_file: Path, out: Path, plt) -> Path:
-    import xarray as xr
+def plot_damage_map(case_file: Path, out: Path, formats, plt, study_name: str = "") -> Figure:
+    from .dataset import open_dataset
 
-    with xr.open_dataset(case_file, engine="netcdf4") as ds:
-        x = ds["particle_depth"].values * 1e3
-        y = ds["particle_y"].values * 1e3
-        dmg = ds["particle_damage"].values
-        cid = ds.attrs.get("case_id", case_file.stem)
-        title = (
-            f"case {cid}: porosity {float(ds['measured_porosity']):.3f}, "
-            f"{ds.attrs.get('case.drive.velocity', float('nan')):g} m/s, "
-            f"seed {ds.attrs.get('case.seed', '?')}"
-        )
-        d = ds.attrs.get("case.sample.particle_diameter", 10e-6) * 1e3
+    ds = open_dataset(case_file)
+    cid = ds.attrs.get("case_id", case_file.stem)
+    fig_doc = Figure(
+        f"damage_map_{cid}",
+        f"Case {cid}: every target particle at its rest position, coloured by its broken / "
+        "initial bonds at the end of the run (white: intact, black: every bond broken; the "
+        "holes are the voids).",
+    )
+    if "particle_damage" not in ds:
+        fig_doc.skipped = f"{case_file} has no per-particle damage"
+        return fig_doc
+    x = ds["particle_depth"].values * 1e3
+    y = ds["particle_y"].values * 1e3
+    dmg = ds["particle_damage"].values
+    d = float(ds.attrs["case.sample.particle_diameter"]) * 1e3
+    porosity = float(ds["measured_porosity"]) if "measured_porosity" in ds else float("nan")
+    title = (
+        f"{study_name + ': ' if study_name else ''}damage map of case {cid}\n"
+        f"porosity {ds.attrs.get('case.voids.porosity', float('nan')):g} ({porosity:.3f} as "
+        "built), "
+        f"{float(ds.attrs.get('case.drive.velocity', float('nan'))):g} m/s, "
+        f"seed {ds.attrs.get('case.seed', '?')}, d = {d * 1e3:g} um"
+    )
     aspect = (np.ptp(y) + d) / max(np.ptp(x) + d, 1e-12)
-    fig, ax = plt.subplots(figsize=(9, max(2.2, 9 * aspect + 0.9)))
-    # marker area ~ one particle at this scale
-    pts = (fig.get_figwidth() * 72 * d / max(np.ptp(x) + d, 1e-12)) ** 2
+    fig, ax = plt.subplots(figsize=(9, max(2.4, 9 * aspect + 1.2)))
+    pts = (fig.get_figwidth() * 0.8 * 72 * d / max(np.ptp(x) + d, 1e-12)) ** 2
     sc = ax.scatter(x, y, c=dmg, s=pts, marker="h", cmap="magma_r", vmin=0, vmax=1, lw=0)
     ax.set_aspect("equal")
     ax.set_xlabel("depth below the impact face at rest (mm)")
     ax.set_ylabel("y at rest (mm)")
     ax.set_title(title, fontsize=9)
-    fig.colorbar(sc, ax=ax, label="broken / initial bonds", fraction=0.03, pad=0.02)
-    return _save(fig, out / f"damage_map_{cid}.png", plt, dpi=150)
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    cax = make_axes_locatable(ax).append_axes("right", size="2%", pad=0.1)
+    fig.colorbar(sc, cax=cax, label="broken / initial bonds")
+    fig_doc.paths = _save(fig, out, fig_doc.name, formats, plt, dpi=150)
+    return fig_doc
 
 
-def make_report(study_nc: Path, case: str | None = None) -> list[Path]:
-    """Write the summary plots next to ``study.nc``; returns their paths."""
-    import xarray as xr
+# -- the whole report ---------------------------------------------------------------------
+@dataclass
+class Report:
+    figures: list
+    table: tuple
+    index: Path
+    layout: Layout
 
-    plt = _plt()
+    @property
+    def paths(self) -> list[Path]:
+        return [p for f in self.figures for p in f.paths] + [self.index]
+
+
+def make_report(
+    study_nc: Path,
+    case: str | None = None,
+    out: Path | None = None,
+    formats=("png",),
+    x: str | None = None,
+    hue: str | None = None,
+    facet: str | None = None,
+) -> Report:
+    """Write the figures and ``report.md`` (into ``out``, default next to ``study.nc``)."""
     study_nc = Path(study_nc)
-    out = study_nc.parent
-    with xr.open_dataset(study_nc, engine="netcdf4") as ds:
-        ds = ds.load()
-    if not np.any(ds["status"].values == "ok"):
-        raise ValueError(f"{study_nc}: no finished case to plot")
-    paths = [
-        plot_free_surface(ds, out, plt),
-        plot_damage_profiles(ds, out, plt),
-        plot_shielding(ds, out, plt),
-        plot_damage_fraction(ds, out, plt),
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ReportError(f"--format {bad[0]}: not one of {', '.join(FORMATS)}")
+    ds = load(study_nc)
+    status = ds["status"].values.astype(str)
+    if not np.any(status == "ok"):
+        raise ReportError(f"{study_nc}: no finished case to plot")
+    layout = choose_layout(ds, x, hue, facet)
+    out = Path(out) if out is not None else study_nc.parent
+    out.mkdir(parents=True, exist_ok=True)
+    plt = _plt()
+    figures = [
+        plot_histories(ds, layout, out, formats, plt),
+        plot_profiles(ds, layout, out, formats, plt),
+        plot_shielding(ds, layout, out, formats, plt),
+        plot_damage_fraction(ds, layout, out, formats, plt),
     ]
     ids = [str(c) for c in ds["case_id"].values]
     if case is None:
         cid = ids[default_case(ds)]
+        how = "the finished case with the largest final damage fraction"
     else:
         matches = [c for c in ids if c.startswith(case)]
         if len(matches) != 1:
-            raise ValueError(f"--case {case!r} matches {len(matches)} cases of this study")
+            raise ReportError(f"--case {case!r} matches {len(matches)} cases of this study")
         cid = matches[0]
-    case_file = out / ds.attrs.get("cases_dir", "cases") / f"{cid}.nc"
-    if not case_file.exists():
-        raise ValueError(f"case {cid} has no result file ({case_file})")
-    paths.append(plot_damage_map(case_file, out, plt))
-    return paths
+        how = "chosen with --case"
+        if status[ids.index(cid)] != "ok":
+            raise ReportError(f"--case {case}: case {cid} is {status[ids.index(cid)]}")
+    case_file = study_nc.parent / ds.attrs.get("cases_dir", "cases") / f"{cid}.nc"
+    if case_file.exists():
+        fig = plot_damage_map(case_file, out, formats, plt, ds.attrs.get("study_name", ""))
+        fig.text += f" The case is {how}."
+    else:
+        fig = Figure(f"damage_map_{cid}", "", skipped=f"case {cid} has no result file")
+    figures.append(fig)
+    table = summary(ds, layout)
+    index = out / "report.md"
+    _write_index(ds, study_nc, index, figures, table, layout)
+    return Report(figures, table, index, layout)
+
+
+def _write_index(ds, study_nc, index, figures, table, layout) -> None:
+    from .provenance import atomic_text
+
+    name = ds.attrs.get("study_name", "study")
+    status = ds["status"].values.astype(str)
+    counts = ", ".join(f"{np.sum(status == s)} {s}" for s in ("ok", "failed", "missing"))
+    lines = [
+        f"# Study {name}",
+        "",
+        f"From `{study_nc}` (study file `{ds.attrs.get('study_path', '?')}`, digest "
+        f"`{ds.attrs.get('study_digest', '?')}`); {status.size} cases: {counts}.",
+        f"Layout: x = {layout.x or '-'}, colour = {layout.hue or '-'}, panels = "
+        f"{', '.join(layout.facets) or '-'}; seeds are shown one by one and as mean ± spread.",
+        "",
+        "## Figures",
+        "",
+    ]
+    for f in figures:
+        if f.skipped:
+            lines.append(f"- **{f.name}**: not drawn: {f.skipped}.")
+        else:
+            files = ", ".join(f"[{p.name}]({p.name})" for p in f.paths)
+            lines.append(f"- **{f.name}** ({files}): {f.text}")
+    lines += ["", "## Summary per swept point", "", format_table(*table, markdown=True), "",
+              SUMMARY_NOTE + ".", ""]  # fmt: skip
+    atomic_text(index, "\n".join(lines))
+
+
+# -- one case -----------------------------------------------------------------------------
+def describe_case(case_file: Path, damage_map: Path | None = None) -> tuple[str, Path | None]:
+    """One case's record as text (and, with ``damage_map``, its damage map drawn there)."""
+    from .dataset import open_dataset
+
+    ds = open_dataset(case_file)
+    if "case" not in ds.attrs:
+        raise ReportError(f"{case_file}: not a case file of lsmstudy")
+    a = ds.attrs
+    cid = a.get("case_id", Path(case_file).stem)
+
+    def scalar(name, scale=1.0, fmt=".4g", unit=""):
+        if name not in ds:
+            return "not recorded"
+        v = float(ds[name]) * scale
+        return ("NaN" if v != v else format(v, fmt)) + (f" {unit}" if unit else "")
+
+    severe = float(ds["severe_fracture"]) if "severe_fracture" in ds else float("nan")
+    shielded = (
+        "no severe damage (so no shielded depth)"
+        if severe == 0
+        else scalar("shielded_depth", 1e3, ".3f", "mm")
+    )
+    settled = {1.0: "yes", 0.0: "no"}.get(
+        float(ds["settled"]) if "settled" in ds else float("nan"), "not recorded"
+    )
+    fraction = ds["damage_fraction"].values if "damage_fraction" in ds else np.array([np.nan])
+    lines = [
+        f"case {cid} ({case_file})",
+        f"  study {a.get('study_name', '-')}; status {a.get('status', 'ok')}; "
+        f"lsmstudy {a.get('lsmstudy_version', '?')} ({a.get('git_commit', '?')})",
+        f"  material {a.get('case.material.preset', a.get('case.material.name', '?'))}, "
+        f"sample {float(a.get('case.sample.length', np.nan)) * 1e3:g} x "
+        f"{float(a.get('case.sample.width', np.nan)) * 1e3:g} mm at d = "
+        f"{float(a.get('case.sample.particle_diameter', np.nan)) * 1e6:g} um; "
+        f"{a.get('case.drive.kind', '?')} at {a.get('case.drive.velocity', '?')} m/s; porosity "
+        f"{a.get('case.voids.porosity', '?')} (as built {scalar('measured_porosity', fmt='.4f')})"
+        f", seed {a.get('case.seed', '?')}",
+        f"  {scalar('n_particles', fmt='.0f')} particles, {scalar('n_steps', fmt='.0f')} steps, "
+        f"{scalar('wall_time', fmt='.2f', unit='s')}; max energy error "
+        f"{scalar('max_energy_error', fmt='.2e')}",
+        f"  ended: {a.get('end_reason', 'not recorded')}; settled: {settled}; final damage rate "
+        f"{scalar('final_damage_rate', fmt='.3g', unit='s-1')}",
+        f"  damaged depth {scalar('damaged_depth', 1e3, '.3f', 'mm')}; shielded depth "
+        f"{shielded}; final damage fraction {float(fraction[np.isfinite(fraction)][-1]):.4f}"
+        if np.isfinite(fraction).any()
+        else "  no damage fraction recorded",
+        f"  peak free-surface velocity "
+        f"{float(np.nanmax(ds['free_surface_velocity'].values)):.2f} m/s; pullback "
+        f"{scalar('pullback_velocity', fmt='.3g', unit='m/s')}; spall strength "
+        f"{scalar('spall_strength', 1e-6, '.4g', 'MPa')}",
+    ]
+    if "probe" in ds.dims and ds.sizes["probe"]:
+        lines.append("  probes: depth (mm), peak velocity (m/s), peak compressive stress (MPa)")
+        length = float(ds["sample_length"]) if "sample_length" in ds else np.nan
+        for q in range(ds.sizes["probe"]):
+            depth = float(ds["probe"].values[q])
+            v = np.nanmax(ds["probe_velocity"].isel(probe=q).values)
+            s = np.nanmax(ds["probe_stress"].isel(probe=q).values) / 1e6
+            lines.append(
+                f"    {q + 1}: {depth * 1e3:.4f} ({depth / length:.2f} L)  {v:9.2f}  {s:10.1f}"
+            )
+    fig = None
+    if damage_map is not None:
+        damage_map = Path(damage_map)
+        fmt = damage_map.suffix.lstrip(".").lower() or "png"
+        if fmt not in FORMATS:
+            raise ReportError(f"--map {damage_map}: not one of {', '.join(FORMATS)}")
+        damage_map.parent.mkdir(parents=True, exist_ok=True)
+        made = plot_damage_map(Path(case_file), damage_map.parent, [fmt], _plt(),
+                               a.get("study_name", ""))  # fmt: skip
+        if made.skipped:
+            raise ReportError(made.skipped)
+        made.paths[0].replace(damage_map)
+        fig = damage_map
+    return "\n".join(lines), fig

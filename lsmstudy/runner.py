@@ -16,19 +16,22 @@ workers need no shared file system.
 from __future__ import annotations
 
 import fcntl
-import functools
 import json
 import os
-import subprocess
 import sys
-import tempfile
 import time
-import traceback
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
-from . import __version__
+from .provenance import (
+    atomic_text,
+    case_states,
+    failure_record,
+    git_commit,
+    orphans,
+    record_owner,
+    versions,
+)
 from .study import Study, plural
 
 
@@ -36,45 +39,8 @@ class StudyBusy(RuntimeError):
     """Another run of the same study holds its lock."""
 
 
-# -- provenance -----------------------------------------------------------------------------
-@functools.cache
-def git_commit() -> str:
-    """The git commit of the lsmstudy source in use ("unknown" outside a checkout)."""
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    if out.returncode != 0:
-        return "unknown"
-    dirty = subprocess.run(
-        ["git", "-C", str(here), "status", "--porcelain", "--", "."],
-        capture_output=True,
-        text=True,
-        timeout=5,
-    ).stdout.strip()
-    return out.stdout.strip() + ("-dirty" if dirty else "")
-
-
-def versions() -> dict[str, str]:
-    import dask
-    import numba
-    import numpy
-    import xarray
-
-    return {
-        "lsmstudy_version": __version__,
-        "numpy_version": numpy.__version__,
-        "numba_version": numba.__version__,
-        "xarray_version": xarray.__version__,
-        "dask_version": dask.__version__,
-        "python_version": sys.version.split()[0],
-    }
+class SchedulerUnreachable(RuntimeError):
+    """``--scheduler`` names no dask scheduler that answers."""
 
 
 # -- the lock -------------------------------------------------------------------------------
@@ -110,53 +76,6 @@ class StudyLock:
             fcntl.flock(self.fh, fcntl.LOCK_UN)
             self.fh.close()
             self.fh = None
-
-
-# -- status from the files alone ------------------------------------------------------------
-def case_states(study: Study) -> dict[str, str]:
-    """{case id: "done" | "failed" | "missing"}, from the files alone."""
-    out = {}
-    for c in study.cases:
-        if study.case_file(c.id).exists():
-            out[c.id] = "done"
-        elif study.failed_file(c.id).exists():
-            out[c.id] = "failed"
-        else:
-            out[c.id] = "missing"
-    return out
-
-
-def failure(study: Study, cid: str) -> dict:
-    try:
-        return json.loads(study.failed_file(cid).read_text())
-    except (OSError, ValueError):
-        return {"status": "failed", "message": "(the failure record cannot be read)"}
-
-
-def failure_line(study: Study, cid: str) -> tuple[str, str]:
-    """(status, first line of the message) of a failed case's record."""
-    rec = failure(study, cid)
-    lines = (rec.get("message") or "").splitlines()
-    return str(rec.get("status")), lines[0] if lines else ""
-
-
-def failure_record(cid: str, exc: BaseException, status: str | None = None) -> dict:
-    """What a failed case's .failed.json holds (called inside the ``except``)."""
-    return {
-        "case_id": cid,
-        "status": status or getattr(exc, "status", "error"),
-        "error": type(exc).__name__,
-        "message": str(exc),
-        "traceback": traceback.format_exc(),
-    }
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 # -- the task that runs on a worker ---------------------------------------------------------
@@ -195,6 +114,43 @@ def run_case_task(case: dict, cid: str, threads: int):
         }
 
 
+def run_batch_task(batch: list, threads: int) -> list:
+    """Run several small cases in one task, in order: [(kind, payload)] as ``run_case_task``.
+
+    Small cases are batched so that the platform's cost per task (submission, scheduling, the
+    trip back) is paid once per batch, not once per case.
+    """
+    return [run_case_task(case, cid, threads) for case, cid in batch]
+
+
+# a task should hold about this much estimated work (core-seconds) ...
+BATCH_SECONDS = 1.0
+# ... and at most this many cases, with at least this many tasks per worker (load balance)
+BATCH_MAX = 64
+TASKS_PER_WORKER = 4
+
+
+def batches(todo: list, costs: dict | None, n_workers: int) -> list[list]:
+    """``todo`` cut into consecutive batches of small cases (one case each without costs).
+
+    ``costs``: {case id: estimated core-seconds} (``plan``'s estimate).
+    """
+    if not costs:
+        return [[c] for c in todo]
+    cap = max(1, min(BATCH_MAX, -(-len(todo) // (TASKS_PER_WORKER * n_workers))))
+    out, current, load = [], [], 0.0
+    for c in todo:
+        cost = costs.get(c.id, BATCH_SECONDS)
+        if current and (len(current) >= cap or load + cost > BATCH_SECONDS):
+            out.append(current)
+            current, load = [], 0.0
+        current.append(c)
+        load += cost
+    if current:
+        out.append(current)
+    return out
+
+
 # -- the run --------------------------------------------------------------------------------
 @dataclass
 class RunSummary:
@@ -205,6 +161,7 @@ class RunSummary:
     wall_time: float
     combined: Path | None
     timings: dict
+    orphans: int = 0
 
 
 def _eta(seconds: float) -> str:
@@ -258,15 +215,21 @@ def run_study(
     fail_fast: bool = False,
     threads: int | None = None,
     echo=print,
+    connect_timeout: float = 20.0,
+    costs: dict | None = None,
 ) -> RunSummary:
-    """Run what is not done (everything with ``force``); write each case as it finishes."""
+    """Run what is not done (everything with ``force``); write each case as it finishes.
+
+    ``costs`` ({case id: estimated core-seconds}) lets small cases run several to a task.
+    """
     t_start = time.perf_counter()
     with StudyLock(study.output):
         study.cases_dir.mkdir(parents=True, exist_ok=True)
         # what a killed run was writing (never read as done, since it has another name)
         for stale in study.cases_dir.glob(".*.part"):
             stale.unlink(missing_ok=True)
-        _atomic_text(study.output / "study.toml", study.text)
+        atomic_text(study.output / "study.toml", study.text)
+        record_owner(study)
         states = case_states(study)
         todo = [c for c in study.cases if force or states[c.id] != "done"]
         skipped = [c.id for c in study.cases if c not in todo]
@@ -275,7 +238,7 @@ def run_study(
         done, failed, interrupted, timings = [], [], False, {}
         if todo:
             done, failed, interrupted, timings = _run_cases(
-                study, todo, workers, scheduler, fail_fast, threads, echo
+                study, todo, workers, scheduler, fail_fast, threads, echo, connect_timeout, costs
             )
         combined = None
         if any(study.case_file(c.id).exists() for c in study.cases):
@@ -283,15 +246,23 @@ def run_study(
 
             combined = write_combined(study, timings.pop("datasets", None))
     wall = time.perf_counter() - t_start
-    return RunSummary(done, failed, skipped, interrupted, wall, combined, timings)
+    n_orphans = len(orphans(study))
+    return RunSummary(done, failed, skipped, interrupted, wall, combined, timings, n_orphans)
 
 
-def _cluster(n_todo, workers, scheduler, threads, echo):
+def _cluster(n_todo, workers, scheduler, threads, echo, connect_timeout=20.0):
     """A client on the given scheduler, or on a local cluster of processes."""
     from distributed import Client, LocalCluster
 
     if scheduler:
-        client = Client(scheduler, timeout="20s", set_as_default=False)
+        try:
+            client = Client(scheduler, timeout=f"{connect_timeout}s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise SchedulerUnreachable(
+                f"--scheduler {scheduler}: no dask scheduler answered within "
+                f"{connect_timeout:g} s ({exc}); "
+                "check the address and that 'dask scheduler' runs there"
+            ) from None
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
         per_case = threads or 1
         echo(f"scheduler {scheduler}: {plural(n_workers, 'worker')}")
@@ -317,7 +288,19 @@ def _cluster(n_todo, workers, scheduler, threads, echo):
     return client, cluster, per_case
 
 
-def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
+def _case_dataset(study, payload):
+    """A finished case's Dataset, with the client's versions and the study's name."""
+    from .dataset import make_dataset
+
+    attrs = {**versions(), **payload["attrs"]}
+    attrs["study_name"] = study.name
+    attrs["git_commit"] = git_commit()
+    return make_dataset(payload["data"], payload["coords"], payload["case"], attrs)
+
+
+def _run_cases(
+    study, todo, workers, scheduler, fail_fast, threads, echo, connect_timeout=20.0, costs=None
+):
     """Submit, collect and write: (done ids, failed ids, interrupted, timings).
 
     ``timings``: startup, loop, write and per-case wall times (s), and the finished cases'
@@ -326,7 +309,7 @@ def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
     from distributed import as_completed
 
     from .combine import reduced
-    from .dataset import make_dataset, write_netcdf
+    from .dataset import write_netcdf
     from .numba_cache import is_warm
     from .simulation import warm_up
 
@@ -337,7 +320,9 @@ def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
         # compile the kernels once here, so that the workers only load them from the cache
         echo("compiling the numba kernels (once per lsmstudy version and machine; about 40 s)")
         warm_up()
-    client, cluster, per_case = _cluster(len(todo), workers, scheduler, threads, echo)
+    client, cluster, per_case = _cluster(
+        len(todo), workers, scheduler, threads, echo, connect_timeout
+    )
     echo(f"dashboard: {client.dashboard_link}")
     echo(f"{len(todo)} cases to run; results in {study.cases_dir}")
     progress = Progress(len(todo))
@@ -346,53 +331,66 @@ def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
     futures = {}
     interrupted = False
     try:
-        for c in todo:
-            fut = client.submit(
-                run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
-            )
-            futures[fut] = c
-        pending = set(futures)
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
-        progress.show(0, 0, min(len(pending), n_workers))
+        for batch in batches(todo, costs, n_workers):
+            if len(batch) == 1:
+                c = batch[0]
+                fut = client.submit(
+                    run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
+                )
+            else:
+                fut = client.submit(
+                    run_batch_task,
+                    [(c.case, c.id) for c in batch],
+                    per_case,
+                    key=f"cases-{batch[0].id}-{len(batch)}",
+                    pure=False,
+                )
+            futures[fut] = batch
+        pending = set(futures)
+        timings["tasks"] = len(futures)
+
+        def running() -> int:
+            return min(sum(len(futures[f]) for f in pending), n_workers)
+
+        progress.show(0, 0, running())
         ready = as_completed(list(futures), loop=client.loop)
         while pending:
             if not ready.has_ready():
-                time.sleep(0.1)
+                time.sleep(0.05)
                 if time.perf_counter() - last_draw > 1.0:  # the clock of the ETA moves on
-                    progress.show(len(done), len(failed), min(len(pending), n_workers))
+                    progress.show(len(done), len(failed), running())
                     last_draw = time.perf_counter()
                 continue
             finished = ready.next_batch(block=False)
             pending -= set(finished)
             stop = False
             for fut in finished:
-                c = futures[fut]
+                batch = futures[fut]
                 try:
-                    kind, payload = fut.result()
+                    results = fut.result()
+                    if len(batch) == 1:
+                        results = [results]
                 except Exception as exc:  # the worker died, or the task could not run
-                    kind, payload = "failed", failure_record(c.id, exc, "error")
-                if kind == "ok":
-                    t_w = time.perf_counter()
-                    attrs = {**versions(), **payload["attrs"]}
-                    attrs["study_name"] = study.name
-                    attrs["git_commit"] = git_commit()
-                    payload = make_dataset(
-                        payload["data"], payload["coords"], payload["case"], attrs
-                    )
-                    write_netcdf(payload, study.case_file(c.id))
-                    timings["write"] += time.perf_counter() - t_w
-                    timings["case_wall"].append(float(payload["wall_time"]))
-                    timings["datasets"][c.id] = reduced(payload)
-                    study.failed_file(c.id).unlink(missing_ok=True)
-                    done.append(c.id)
-                else:
-                    payload["swept"] = c.swept
-                    _atomic_text(study.failed_file(c.id), json.dumps(payload, indent=1))
-                    failed.append(c.id)
-                    if fail_fast:
-                        stop = True
+                    results = [("failed", failure_record(c.id, exc, "error")) for c in batch]
+                for c, (kind, payload) in zip(batch, results, strict=True):
+                    if kind == "ok":
+                        t_w = time.perf_counter()
+                        ds = _case_dataset(study, payload)
+                        write_netcdf(ds, study.case_file(c.id))
+                        timings["write"] += time.perf_counter() - t_w
+                        timings["case_wall"].append(float(ds["wall_time"]))
+                        timings["datasets"][c.id] = reduced(ds)
+                        study.failed_file(c.id).unlink(missing_ok=True)
+                        done.append(c.id)
+                    else:
+                        payload["swept"] = c.swept
+                        atomic_text(study.failed_file(c.id), json.dumps(payload, indent=1))
+                        failed.append(c.id)
+                        if fail_fast:
+                            stop = True
                 fut.release()
-            progress.show(len(done), len(failed), min(len(pending), n_workers))
+            progress.show(len(done), len(failed), running())
             last_draw = time.perf_counter()
             if stop:
                 for fut in pending:
@@ -409,7 +407,3 @@ def _run_cases(study, todo, workers, scheduler, fail_fast, threads, echo):
         if cluster is not None:
             cluster.close()
     return done, failed, interrupted, timings
-
-
-def now_iso() -> str:
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")

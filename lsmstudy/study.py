@@ -40,6 +40,7 @@ SHORT_NAMES = {
     "drive.velocity": "impact_velocity",
     "seed": "seed",
 }
+PAPER_KEYS = tuple(SHORT_NAMES)
 
 
 class StudyError(ValueError):
@@ -54,6 +55,11 @@ class StudyError(ValueError):
 def swept_label(swept: dict) -> str:
     """``voids.porosity = 0.1, seed = 2``: a case's swept values, for messages."""
     return ", ".join(f"{k} = {v!r}" for k, v in swept.items())
+
+
+def in_case(swept: dict) -> str:
+    """`` (in the case voids.porosity = 0.1)``, or nothing for a study without a sweep."""
+    return f" (in the case {swept_label(swept)})" if swept else ""
 
 
 def plural(count: int, noun: str) -> str:
@@ -189,14 +195,67 @@ def _set(case: dict, key: str, value: Any) -> None:
         case[key] = value
 
 
+def read_text(path: Path) -> str:
+    """A study file's text; StudyError for a missing file, a folder or an unreadable one."""
+    try:
+        return path.read_text()
+    except FileNotFoundError:
+        raise StudyError(path, "", "no such file") from None
+    except IsADirectoryError:
+        raise StudyError(path, "", "is a folder; give the study file (TOML) itself") from None
+    except PermissionError:
+        raise StudyError(path, "", "cannot be read (permission denied)") from None
+    except UnicodeDecodeError:
+        raise StudyError(path, "", "is not a text (TOML) file") from None
+    except OSError as exc:
+        raise StudyError(path, "", f"cannot be read: {exc.strerror or exc}") from None
+
+
+def _hint(key: str) -> str:
+    """Why a known top-level key shows up inside a section: TOML reads every key after a
+    ``[section]`` header as that section's key."""
+    section, _, name = key.partition(".")
+    if name in TOP_LEVEL or name in ("study", "sweep"):
+        return (
+            f"; a top-level key such as {name!r} must come before the first [section] "
+            f"(TOML reads it as {section}.{name} here)"
+        )
+    return ""
+
+
+def _check_materials(path, cases) -> None:
+    """Build each distinct material once, so that a bad preset or a Poisson's ratio the
+    lattice cannot represent is a message here, not a traceback in a worker."""
+    from .materials import MaterialError, resolve_material, springs
+
+    seen = set()
+    for c in cases:
+        mat = c.case["material"]
+        key = json.dumps(mat, sort_keys=True)
+        if key in seen:
+            continue
+        seen.add(key)
+        spec = {k: v for k, v in mat.items() if v is not None and k != "plane"}
+        try:
+            springs(resolve_material(spec), c.case["sample"]["particle_diameter"], mat["plane"])
+        except (MaterialError, TypeError, ValueError) as exc:
+            text = str(exc)
+            field = "material.preset" if "preset" in text else "material"
+            if "Poisson" in text:
+                field = "material.poisson_ratio"
+            swept = {k: v for k, v in c.swept.items() if k.startswith(("material.", "sample."))}
+            raise StudyError(path, field, f"{text}{in_case(swept)}") from None
+
+
 def load_study(path: str | Path, text: str | None = None) -> Study:
-    """Read, check and expand a study file; raises StudyError naming the file and key."""
+    """Read, check and expand a study file; raises StudyError naming the file and key.
+
+    Relative paths in the file (``[study] output``, and the default ``results/<name>``) are
+    relative to the study file's folder, not to where the command runs.
+    """
     path = Path(path)
     if text is None:
-        try:
-            text = path.read_text()
-        except FileNotFoundError:
-            raise StudyError(path, "", "no such file") from None
+        text = read_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -214,7 +273,10 @@ def load_study(path: str | Path, text: str | None = None) -> Study:
     name = meta.get("name", path.stem)
     if not isinstance(name, str) or not name or "/" in name:
         raise StudyError(path, "study.name", f"expected a non-empty name, got {name!r}")
-    output = Path(meta.get("output", Path("results") / name))
+    output = meta.get("output", str(Path("results") / name))
+    if not isinstance(output, str) or not output:
+        raise StudyError(path, "study.output", f"expected a folder name, got {output!r}")
+    output = path.parent / Path(output).expanduser()
     sweep = data.pop("sweep", None)
     factors = [] if sweep is None else parse_sweep(path, sweep)
     study = Study(path, text, name, output, data, factors)
@@ -222,7 +284,7 @@ def load_study(path: str | Path, text: str | None = None) -> Study:
         resolve_case(data)  # the base case itself, for errors that name the file's own key
     except CaseError as exc:
         if not any(k == exc.key for k in study.swept_keys):
-            raise StudyError(path, exc.key, exc.message) from None
+            raise StudyError(path, exc.key, exc.message + _hint(exc.key)) from None
     ids = {}
     for index, combo in enumerate(itertools.product(*[vals for _, vals in factors])):
         case = copy.deepcopy(data)
@@ -234,12 +296,11 @@ def load_study(path: str | Path, text: str | None = None) -> Study:
         try:
             resolved = resolve_case(case)
         except CaseError as exc:
-            raise StudyError(
-                path, exc.key, f"{exc.message} (in the case {swept_label(swept)})"
-            ) from None
+            raise StudyError(path, exc.key, f"{exc.message}{in_case(swept)}") from None
         cid = case_id(resolved)
         if cid in ids:
             raise StudyError(path, "sweep", f"cases {ids[cid]} and {index} are the same case")
         ids[cid] = index
         study.cases.append(Case(cid, index, resolved, swept))
+    _check_materials(path, study.cases)
     return study

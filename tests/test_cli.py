@@ -5,7 +5,7 @@ import sys
 import time
 from pathlib import Path
 
-import xarray as xr
+from lsmstudy.dataset import open_dataset
 
 BIN = Path(sys.executable).parent / "lsmstudy"
 
@@ -66,7 +66,7 @@ def test_case_command_writes_a_dataset(tmp_path):
     out = run("case", str(case), "-o", str(out_file))
     assert out.returncode == 0, out.stderr
     assert f"wrote {out_file}" in out.stdout
-    with xr.open_dataset(out_file) as ds:
+    with open_dataset(out_file) as ds:
         assert ds.free_surface_velocity.attrs["units"] == "m s-1"
         assert ds.attrs["case.drive.velocity"] == 20.0
         assert float(ds.free_surface_velocity.max()) > 15.0

@@ -12,9 +12,9 @@ from pathlib import Path
 import netCDF4
 import numpy as np
 import pytest
-import xarray as xr
 
 from lsmstudy.combine import open_study
+from lsmstudy.dataset import open_dataset
 from lsmstudy.runner import StudyLock
 from lsmstudy.study import load_study
 
@@ -68,7 +68,7 @@ def test_end_to_end_run_status_report_and_the_combined_file(tmp_path):
     assert "4 done, 0 failed, 0 running, 0 left" in res.stderr  # the progress line
     study = load_study(path)
     for c in study.cases:
-        with xr.open_dataset(study.case_file(c.id)) as ds:
+        with open_dataset(study.case_file(c.id)) as ds:
             assert ds.attrs["case_id"] == c.id
             assert ds.attrs["case.voids.porosity"] == c.swept["voids.porosity"]
     assert (out / "study.toml").read_text() == path.read_text()
@@ -88,7 +88,7 @@ def test_end_to_end_run_status_report_and_the_combined_file(tmp_path):
         for name, var in nc.variables.items():
             if var.dtype != str:
                 assert "long_name" in var.ncattrs(), name
-            if name not in ("case", "status", "message", "case_id"):
+            if name not in ("case", "status", "message", "case_id", "end_reason"):
                 assert "units" in var.ncattrs(), name
         assert list(nc.variables["status"][:]) == ["ok"] * 4
         np.testing.assert_allclose(nc.variables["porosity"][:], [0, 0, 0.15, 0.15])
@@ -104,10 +104,13 @@ def test_end_to_end_run_status_report_and_the_combined_file(tmp_path):
 
     rep = lsm("report", path)
     assert rep.returncode == 0, rep.stderr
-    pngs = [Path(line.split(" ", 1)[1]) for line in rep.stdout.splitlines()]
+    written = [Path(line.split(" ", 1)[1]) for line in rep.stdout.splitlines()
+               if line.startswith("wrote ")]  # fmt: skip
+    pngs = [p for p in written if p.suffix == ".png"]
     names = {p.stem for p in pngs}
     assert {"free_surface_velocity", "damage_profile", "shielding", "damage_fraction"} < names
     assert len(pngs) == 5 and any(n.startswith("damage_map_") for n in names)
+    assert out / "report.md" in written
     for p in pngs:
         assert p.exists() and p.stat().st_size > 10_000 and p.parent == out
 
@@ -144,7 +147,7 @@ def test_a_failing_case_is_recorded_and_the_others_finish(tmp_path):
     assert "Traceback" in rec["traceback"] and "ModelValidityError" in rec["traceback"]
     for c in (study.cases[0], study.cases[2]):
         assert study.case_file(c.id).exists()
-    with xr.open_dataset(out / "study.nc") as ds:
+    with open_dataset(out / "study.nc") as ds:
         assert list(ds.status.values) == ["ok", "failed", "ok"]
         assert "energy error" in str(ds.message.values[1])
         assert np.isnan(float(ds.shielded_depth[1]))
@@ -191,7 +194,7 @@ def test_resume_after_kill_9_reruns_only_what_was_lost(tmp_path):
     survivors = {p.name: p.stat().st_mtime_ns for p in cases.glob("*.nc")}
     assert 2 <= len(survivors) < 8, "the kill came too late to test anything"
     for p in cases.glob("*.nc"):  # everything that looks done opens
-        with xr.open_dataset(p) as ds:
+        with open_dataset(p) as ds:
             assert ds.sizes["time"] > 10
 
     res = lsm("run", path, "--workers", "1")
@@ -204,9 +207,9 @@ def test_resume_after_kill_9_reruns_only_what_was_lost(tmp_path):
         assert after[name] == mtime  # finished cases were not rerun
     assert not list(cases.glob(".*.part"))
     for p in cases.glob("*.nc"):
-        with xr.open_dataset(p) as ds:
+        with open_dataset(p) as ds:
             assert ds.attrs["status"] == "ok"
-    with xr.open_dataset(out / "study.nc") as ds:
+    with open_dataset(out / "study.nc") as ds:
         assert list(ds.status.values) == ["ok"] * 8
 
 
@@ -247,7 +250,7 @@ def test_a_run_on_a_separately_started_dask_scheduler_and_worker(tmp_path):
         assert f"scheduler {address}: 1 worker" in res.stdout
         assert "2 cases done" in res.stdout
         assert "local cluster" not in res.stdout  # the separate worker ran them
-        with xr.open_dataset(out / "study.nc") as ds:
+        with open_dataset(out / "study.nc") as ds:
             assert list(ds.status.values) == ["ok", "ok"]
             np.testing.assert_allclose(ds.impact_velocity.values, [200.0, 400.0])
             # and ran them as asked: the faster flyer drives the free surface faster
