@@ -95,9 +95,12 @@ def custom_simulation(
     piston_idx=None,
     rear_idx=None,
     bond_state=None,
+    inv_mass=None,
     **overrides,
 ):
     """A Simulation of an arbitrary lattice and initial velocity [n, 2].
+
+    Every particle has the springs' mass unless ``inv_mass`` says otherwise (0: a piston row).
 
     ``overrides`` replace the built scene's resolved fields (``dt=...``): how a test bypasses a
     guard on purpose."""
@@ -127,7 +130,7 @@ def custom_simulation(
         spr,
         lat,
         np.asarray(velocity, float),
-        np.full(n, 1.0 / spr.mass),
+        np.full(n, 1.0 / spr.mass) if inv_mass is None else np.asarray(inv_mass, float),
         np.ones(n, bool),
         np.zeros(0, np.int64) if rear_idx is None else rear_idx,
         np.zeros(0, np.int64) if piston_idx is None else piston_idx,

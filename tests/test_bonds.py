@@ -89,6 +89,25 @@ def test_kernel_takes_the_exact_path_for_large_turns(alumina_springs):
     np.testing.assert_allclose(tq, rtq, rtol=0, atol=1e-12 * scale * D)
 
 
+def test_kernel_without_rotation_is_the_reference_at_zero_angles(alumina_springs):
+    """The rotation-off kernel (its own compiled variant) ignores theta and books no torque."""
+    s = alumina_springs
+    lat = triangular_lattice(-1, 15, 12, D, periodic=True)
+    rng = np.random.default_rng(5)
+    x, y, th = perturbed(lat, rng)
+    state = lat.bond_exists.astype(np.uint8)
+    state[rng.random(lat.n_slots) < 0.2] = 0
+    fx, fy, tq = kernel_forces(lat, x, y, th, s, rotation=False, state=state)
+    rfx, rfy, _, ren = reference(lat, state, x, y, np.zeros_like(th), s)
+    scale = s.k_n * D * 0.02
+    np.testing.assert_allclose(fx, rfx, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(fy, rfy, rtol=0, atol=1e-12 * scale)
+    assert np.all(tq == 0.0)
+    assert energy(lat, state, x, y, th, s, rotation=False) == pytest.approx(ren, rel=1e-12)
+    # the angles do matter with rotation on: the comparison can fail
+    assert np.abs(kernel_forces(lat, x, y, th, s, state=state)[0] - rfx).max() > 1e-3 * scale
+
+
 def test_forces_are_the_gradient_of_the_energy(alumina_springs):
     s = alumina_springs
     lat = triangular_lattice(0, 4, 4, D, periodic=False)
