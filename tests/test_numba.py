@@ -20,10 +20,9 @@ from helpers import TIMING
 
 ROOT = Path(__file__).resolve().parent.parent
 
-# The kernel-level tests, cheap enough as Python: about 40 s in all on this 2-core machine. Chosen
-# by measuring, one by one, their time and the kernel lines they reach as Python: together they
-# reach 541 of the 565 statements in the kernels' function bodies (what is left: the piston
-# drive and the absorbing rear, whose test takes 30 s as Python). The other whole runs of
+# The kernel-level tests, cheap enough as Python: 34 s of CPU in all (50 s on a busy machine).
+# Chosen by measuring, one by one, their time and the kernel lines they reach as Python: together
+# they reach 560 of the 565 statements in the kernels' function bodies. The whole runs of
 # test_dynamics and test_shielding take from 20 s to minutes each as Python; the momentum run
 # with contacts, friction and rotation (18 s) reaches no kernel line these do not.
 # Node ids, not -k: a renamed test makes pytest fail ("not found") instead of silently
@@ -31,6 +30,8 @@ ROOT = Path(__file__).resolve().parent.parent
 PURE_PYTHON_TESTS = [
     "tests/test_bonds.py",
     "tests/test_fracture.py",
+    "tests/test_boundary.py::test_the_piston_work_is_what_the_strip_holds_plus_what_the_rear_absorbs",
+    "tests/test_boundary.py::test_a_matched_rear_dashpot_takes_the_piston_power_and_reflects_nothing",
     "tests/test_dynamics.py::test_head_on_contact_exchanges_velocities_and_keeps_energy",
     "tests/test_dynamics.py::test_time_step_above_the_stability_limit_is_refused_with_both_numbers",
     # the golden case's loop twice, with buffers that must grow: about 36 s as Python
