@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import TIMING
+from helpers import TIMING, D
 
 import lsmstudy
 from lsmstudy.case import resolve_case
@@ -19,7 +19,7 @@ SEEDS = (1, 2, 3)
 def plate_impact(porosity, seed, velocity=600.0, **numerics):
     """Alumina, 1 mm x 0.3 mm at d = 10 um, a 0.5 mm flyer, 50 um voids."""
     return {
-        "sample": {"length": LENGTH, "width": 0.3e-3, "particle_diameter": 10e-6},
+        "sample": {"length": LENGTH, "width": 0.3e-3, "particle_diameter": D},
         "drive": {"kind": "flyer", "thickness": 0.5e-3, "velocity": velocity},
         "voids": {"porosity": porosity, "diameter": 50e-6},
         "numerics": numerics,
@@ -86,7 +86,7 @@ def test_the_damage_map_agrees_with_the_profile(runs):
     _, porous = runs
     ds = porous[0]
     depth, dmg = ds.particle_depth.values, ds.particle_damage.values
-    assert depth.size == int(ds.n_particles) - round(0.5e-3 / (math.sqrt(3) / 2 * 10e-6)) * 30
+    assert depth.size == int(ds.n_particles) - round(0.5e-3 / (math.sqrt(3) / 2 * D)) * 30
     assert np.nanmean(dmg[depth < LENGTH / 4]) > np.nanmean(dmg[depth > 3 * LENGTH / 4])
     assert float(ds.measured_porosity) == pytest.approx(0.2, abs=0.01)
     assert int(ds.n_voids) == ds.void_area_ratio.size
@@ -138,9 +138,9 @@ def test_extremes_run_consistently_or_stop_with_the_validity_message(
     velocity, porosity, void_d, limit
 ):
     case = {
-        "sample": {"length": 0.6e-3, "width": 0.25e-3, "particle_diameter": 10e-6},
+        "sample": {"length": 0.6e-3, "width": 0.25e-3, "particle_diameter": D},
         "drive": {"kind": "flyer", "thickness": 0.2e-3, "velocity": velocity},
-        "voids": {"porosity": porosity, "diameter": void_d * 10e-6},
+        "voids": {"porosity": porosity, "diameter": void_d * D},
         "outputs": {"n_probes": 1},
         "seed": 3,
     }
