@@ -43,32 +43,36 @@ class StaleResults(StudyError):
 
 
 def _numbered(ds):
-    """Probes and slabs by number, with their depths (m, and fraction of L) beside."""
-    length = float(ds["sample_length"]) if "sample_length" in ds else np.nan
+    """Probes and slabs by number, with their depths (m, and fraction of L) beside.
+
+    Built from the variables in one go (item assignment on a Dataset merges every time).
+    """
+    import xarray as xr
+
+    length = float(ds.variables["sample_length"].values) if "sample_length" in ds else np.nan
+    coords = {n: v for n, v in ds.coords.variables.items() if n not in ("probe", "depth")}
+    data = dict(ds.data_vars.variables)
     if "probe" in ds.dims:
-        depth = ds["probe"].values
-        ds = ds.drop_vars("probe").assign_coords(
-            probe=("probe", np.arange(1, depth.size + 1, dtype=np.int32), PROBE_ATTRS)
+        depth = ds.variables["probe"].values
+        coords["probe"] = xr.Variable(
+            "probe", np.arange(1, depth.size + 1, dtype=np.int32), PROBE_ATTRS
         )
-        ds["probe_depth"] = ("probe", depth, {"units": "m", "long_name": PROBE_LONG})
-        ds["probe_fraction"] = (
-            "probe",
-            depth / length,
-            {"units": "1", "long_name": "probe depth / sample length"},
-        )
+        data["probe_depth"] = xr.Variable("probe", depth, {"units": "m", "long_name": PROBE_LONG})
+        data["probe_fraction"] = xr.Variable("probe", depth / length, PROBE_FRACTION)
     if "depth" in ds.dims:
-        depth = ds["depth"].values
-        ds = ds.drop_vars("depth").rename_dims(depth="slab")
-        ds = ds.assign_coords(slab=("slab", np.arange(depth.size, dtype=np.int32), SLAB_ATTRS))
-        ds["slab_depth"] = ("slab", depth, {"units": "m", "long_name": SLAB_LONG})
-        ds["slab_fraction"] = (
-            "slab",
-            depth / length,
-            {"units": "1", "long_name": "slab centre depth / sample length"},
-        )
-    return ds
+        depth = ds.variables["depth"].values
+        for n, v in data.items():
+            if "depth" in v.dims:
+                dims = tuple("slab" if d == "depth" else d for d in v.dims)
+                data[n] = xr.Variable(dims, v.data, v.attrs)
+        coords["slab"] = xr.Variable("slab", np.arange(depth.size, dtype=np.int32), SLAB_ATTRS)
+        data["slab_depth"] = xr.Variable("slab", depth, {"units": "m", "long_name": SLAB_LONG})
+        data["slab_fraction"] = xr.Variable("slab", depth / length, SLAB_FRACTION)
+    return xr.Dataset(data, coords=coords)
 
 
+PROBE_FRACTION = {"units": "1", "long_name": "probe depth / sample length"}
+SLAB_FRACTION = {"units": "1", "long_name": "slab centre depth / sample length"}
 PROBE_ATTRS = {"units": "1", "long_name": "probe plane number, 1 nearest the impact face"}
 PROBE_LONG = "depth of the probe plane below the impact face"
 SLAB_ATTRS = {"units": "1", "long_name": "damage-profile slab number, 0 at the impact face"}
@@ -77,7 +81,7 @@ SLAB_LONG = "depth of the slab centre below the impact face"
 
 def reduced(ds):
     """A case's dataset without its per-particle and per-void arrays."""
-    drop = [v for v in ds.variables if set(ds[v].dims) & PER_CASE_ONLY]
+    drop = [n for n, v in ds.variables.items() if set(v.dims) & PER_CASE_ONLY]
     return ds.drop_vars(drop)
 
 
@@ -95,7 +99,7 @@ def combine(study: Study, cache: dict | None = None):
 
     states = case_states(study)
     cache = cache or {}
-    parts = []
+    parts, indices = [], []
     reasons = [""] * len(study.cases)
     for c in study.cases:
         if states[c.id] == "done":
@@ -103,13 +107,9 @@ def combine(study: Study, cache: dict | None = None):
             ds = _numbered(ds)
             reasons[c.index] = str(ds.attrs.get("end_reason", "not recorded"))
             ds.attrs = {}
-            parts.append(ds.expand_dims(case=[c.index]))
-    if parts:
-        combined = xr.concat(
-            parts, dim="case", join="outer", data_vars="all", coords="different", compat="equals"
-        )
-    else:
-        combined = xr.Dataset()
+            parts.append(ds)
+            indices.append(c.index)
+    combined = _stack(parts, indices) if parts else xr.Dataset()
     combined = combined.reindex(case=np.arange(len(study.cases), dtype=np.int32))
     combined["case"].attrs = {"long_name": "case number in the study's expansion order"}
     ids = [c.id for c in study.cases]
@@ -170,6 +170,46 @@ def combine(study: Study, cache: dict | None = None):
         **versions(),
     }
     return combined
+
+
+def _stack(parts: list, indices: list):
+    """The cases' datasets along a new ``case`` dimension.
+
+    When every case has the same variables and the same time, probe and slab coordinates (a
+    study whose cases share their clock and lattice), the arrays are stacked directly: xarray's
+    concat compares every coordinate of every part, which takes seconds for hundreds of cases.
+    Otherwise the coordinates are joined outer (NaN where a case has no sample).
+    """
+    import xarray as xr
+
+    first = parts[0]
+    names = list(first.variables)
+    fv = first.variables
+    same = all(
+        list(p.variables) == names
+        and all(
+            p.variables[n].dims == fv[n].dims
+            and p.variables[n].shape == fv[n].shape
+            and (n not in first.dims or np.array_equal(p.variables[n].values, fv[n].values))
+            for n in names
+        )
+        for p in parts[1:]
+    )
+    if not same:
+        cased = [p.expand_dims(case=[i]) for p, i in zip(parts, indices, strict=True)]
+        return xr.concat(
+            cased, dim="case", join="outer", data_vars="all", coords="different", compat="equals"
+        )
+    data, coords = {}, {"case": ("case", np.asarray(indices, dtype=np.int32))}
+    for n in names:
+        v = fv[n]
+        if n in first.dims:
+            coords[n] = (v.dims, v.values, v.attrs)
+            continue
+        stacked = np.stack([p.variables[n].values for p in parts])
+        target = coords if n in first.coords else data
+        target[n] = (("case", *v.dims), stacked, v.attrs)
+    return xr.Dataset(data, coords=coords)
 
 
 def _get(case: dict, key: str):

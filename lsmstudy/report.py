@@ -528,6 +528,9 @@ def _scalar_panels(ds, layout, ax, values, scale, ok, facet, hues, colours, seed
             label = point_label(ds, layout, layout.hue, h) if layout.hue else None
             ax.errorbar(xs, mean, yerr=std if layout.seeds else None, color=colour, marker="o",
                         capsize=3, lw=1.2, label=label, ms=5, mfc="white")  # fmt: skip
+    # every panel spans every x value, so that panels line up and seeds' offsets stay small
+    lo, hi = min(positions.values()), max(positions.values())
+    ax.set_xlim(lo - 0.06 * span, hi + 0.06 * span)
     if not numeric:
         ax.set_xticks(list(positions.values()), [str(v) for v in xs_all])
     ax.set_xlabel(axis_label(ds, layout.x))

@@ -1,0 +1,86 @@
+"""The report's reading of the end-state variables (``settled``, ``severe_fracture``), through
+the real CLI on a small ``study.nc`` written here: a run without severe damage is shown as
+such, never as shielding, and the settled runs are counted. No simulation runs."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from lsmstudy.dataset import write_netcdf
+
+LSM = str(Path(sys.executable).parent / "lsmstudy")
+
+
+def study_nc(folder: Path, with_end_state: bool = True) -> Path:
+    n_time, n_slab = 20, 6
+    t = np.arange(n_time) * 1e-9
+    velocity = np.array([100.0, 100.0, 500.0, 500.0])
+    fraction = np.outer([0.01, 0.02, 0.30, 0.40], np.linspace(0, 1, n_time))
+    data = {
+        "free_surface_velocity": (("case", "time"), np.outer(velocity, np.ones(n_time))),
+        "damage_fraction": (("case", "time"), fraction),
+        "damage_profile": (("case", "slab"), np.outer([0.0, 0.1, 0.8, 0.9], np.ones(n_slab))),
+        "slab_depth": (("case", "slab"), np.tile((np.arange(n_slab) + 0.5) * 5e-5, (4, 1))),
+        "shielded_depth": ("case", [np.nan, np.nan, 1e-4, 2e-4]),
+        "damaged_depth": ("case", [0.0, 0.0, 2e-4, 1e-4]),
+        "sample_length": ("case", [3e-4] * 4),
+        "severe_damage_threshold": ("case", [0.5] * 4),
+        "status": ("case", np.array(["ok"] * 4, dtype=object)),
+    }
+    if with_end_state:
+        data["severe_fracture"] = ("case", [0, 0, 1, 1])
+        data["settled"] = ("case", [1, 1, 0, 1])
+    ds = xr.Dataset(
+        {k: (v[0], np.asarray(v[1])) for k, v in data.items()},
+        coords={
+            "time": ("time", t, {"units": "s"}),
+            "slab": np.arange(n_slab, dtype=np.int32),
+            "case": np.arange(4, dtype=np.int32),
+            "case_id": ("case", np.array(["a1", "a2", "b1", "b2"], dtype=object)),
+            "impact_velocity": ("case", velocity, {"units": "m s-1"}),
+            "seed": ("case", np.array([0, 1, 0, 1], dtype=np.int32)),
+        },
+        attrs={"study_name": "synthetic", "swept": json.dumps([["impact_velocity"], ["seed"]])},
+    )
+    for name in ("shielded_depth", "damaged_depth", "sample_length", "slab_depth"):
+        ds[name].attrs["units"] = "m"
+    return write_netcdf(ds, folder / "study.nc")
+
+
+def table(stdout: str) -> list[list[str]]:
+    lines = stdout.splitlines()
+    head = lines.index("summary per swept point:")
+    return [line.split("  ") for line in lines[head + 2 : head + 4]]
+
+
+def cells(row: list[str]) -> list[str]:
+    return [c.strip() for c in row if c.strip()]
+
+
+def test_no_severe_damage_is_never_shown_as_shielding_and_settled_runs_are_counted(tmp_path):
+    nc = study_nc(tmp_path)
+    res = subprocess.run([LSM, "report", str(nc)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    slow, fast = (cells(r) for r in table(res.stdout))
+    assert slow[:3] == ["100 m/s", "2/2", "no severe damage"]
+    assert slow[-1] == "2/2"  # both settled
+    assert fast[:3] == ["500 m/s", "2/2", "0.150 ± 0.071"]  # mean ± s.d. of 0.1 and 0.2 mm
+    assert fast[-1] == "1/2"  # one run hit its time cap
+    assert fast[4] == "0.3500 ± 0.0707"  # the last sample of each damage fraction
+    assert "not drawn: damage_map_b2" in res.stdout  # no case file: said, not silently skipped
+    index = (tmp_path / "report.md").read_text()
+    assert "| 100 m/s | 2/2 | no severe damage |" in index
+    assert "x = impact_velocity" in index
+
+
+def test_older_files_without_the_end_state_say_so(tmp_path):
+    nc = study_nc(tmp_path, with_end_state=False)
+    res = subprocess.run([LSM, "report", str(nc)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    slow, fast = (cells(r) for r in table(res.stdout))
+    assert slow[-1] == "not recorded" and fast[-1] == "not recorded"
+    assert fast[2] == "0.150 ± 0.071"
