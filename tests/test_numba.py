@@ -153,7 +153,8 @@ def finish(proc, timeout=600):
 
 
 def physics(path):
-    with xr.open_dataset(path) as ds:
+    # the raw numbers: compared as they are stored, time and all
+    with xr.open_dataset(path, decode_times=False) as ds:
         ds.load()
     return ds
 
