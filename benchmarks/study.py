@@ -13,9 +13,10 @@ cluster's start (printed apart) is once per study.
 
 ``--many`` measures the platform at scale with tiny cases (0.3 x 0.1 mm at d = 10 um, about
 440 particles and 720 steps each): the wall time of ``lsmstudy plan`` on a 10,000-case study
-(20 porosities x 25 velocities x 20 seeds) and of ``lsmstudy run --workers 2`` on a 400-case
-one (4 porosities x 5 velocities x 20 seeds), both through the real command line, each repeat
-from scratch (a fresh results folder).
+(20 porosities x 25 velocities x 20 seeds), through the real command line, and of a 400-case
+study (4 porosities x 5 velocities x 20 seeds) on 2 local workers, run in this process as
+``lsmstudy run --force`` does it, batched (as ``run`` batches small cases) and one case per
+task, in alternating order.
 
 With ``--threads 1`` (the default here) every case runs on one core, so the ratio measures what
 the second worker adds; with ``--threads 0`` a lone worker's cases use both cores (lsmstudy's
@@ -78,8 +79,13 @@ def many(repeats: int) -> None:
     import sys
     import time
 
+    from lsmstudy.cli import PLAN_RATE, _sizes
+    from lsmstudy.runner import run_study
+    from lsmstudy.study import load_study
+
     lsm = str(Path(sys.executable).parent / "lsmstudy")
-    plans, runs = [], []
+    plans = []
+    runs = {True: [], False: []}
     with tempfile.TemporaryDirectory() as tmp:
         big = Path(tmp) / "big.toml"
         big.write_text(TINY.format(out=Path(tmp) / "big", pmax=0.19, np_=20, nv=25))
@@ -88,21 +94,32 @@ def many(repeats: int) -> None:
             out = subprocess.run([lsm, "plan", str(big)], capture_output=True, text=True)
             plans.append(time.perf_counter() - t0)
             assert out.returncode == 0, out.stderr
-            print(f"repeat {r + 1}: plan of 10,000 cases {plans[-1]:.2f} s", flush=True)
+            print(f"repeat {r + 1}: lsmstudy plan of 10,000 cases {plans[-1]:.2f} s", flush=True)
+        path = Path(tmp) / "run.toml"
+        path.write_text(TINY.format(out=Path(tmp) / "run", pmax=0.15, np_=4, nv=5))
+        study = load_study(path)
+        costs = {k: v["n_sites"] * v["n_steps"] / PLAN_RATE for k, v in _sizes(study).items()}
         for r in range(repeats):
-            path = Path(tmp) / f"run{r}.toml"
-            path.write_text(TINY.format(out=Path(tmp) / f"run{r}", pmax=0.15, np_=4, nv=5))
-            t0 = time.perf_counter()
-            out = subprocess.run(
-                [lsm, "run", str(path), "--workers", "2"], capture_output=True, text=True
-            )
-            runs.append(time.perf_counter() - t0)
-            assert out.returncode == 0, out.stdout + out.stderr
-            assert "400 cases done" in out.stdout, out.stdout
-            print(f"repeat {r + 1}: run of 400 cases on 2 workers {runs[-1]:.2f} s", flush=True)
+            for batched in (True, False) if r % 2 == 0 else (False, True):
+                s = run_study(
+                    study, workers=2, threads=1, force=True, echo=lambda *_: None,
+                    costs=costs if batched else None,
+                )  # fmt: skip
+                t = s.timings
+                assert len(s.done) == 400, s.failed
+                runs[batched].append(s.wall_time)
+                print(
+                    f"repeat {r + 1}, {'batched' if batched else 'one case per task'} "
+                    f"({t['tasks']} tasks): 400 cases on 2 workers {s.wall_time:.2f} s (start "
+                    f"{t['startup']:.2f} s, loop {t['loop']:.2f} s, cases "
+                    f"{sum(t['case_wall']):.2f} s, client writing {t['write']:.2f} s)",
+                    flush=True,
+                )
+    med = {k: statistics.median(v) for k, v in runs.items()}
     print(
-        f"median: plan of 10,000 cases {statistics.median(plans):.2f} s; run of 400 cases "
-        f"{statistics.median(runs):.2f} s ({1e3 * statistics.median(runs) / 400:.0f} ms per case)"
+        f"median: plan of 10,000 cases {statistics.median(plans):.2f} s; 400 cases "
+        f"{med[True]:.2f} s batched, {med[False]:.2f} s one case per task "
+        f"({1e3 * med[True] / 400:.0f} / {1e3 * med[False] / 400:.0f} ms per case)"
     )
 
 

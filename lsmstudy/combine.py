@@ -175,38 +175,60 @@ def combine(study: Study, cache: dict | None = None):
 def _stack(parts: list, indices: list):
     """The cases' datasets along a new ``case`` dimension.
 
-    When every case has the same variables and the same time, probe and slab coordinates (a
-    study whose cases share their clock and lattice), the arrays are stacked directly: xarray's
-    concat compares every coordinate of every part, which takes seconds for hundreds of cases.
-    Otherwise the coordinates are joined outer (NaN where a case has no sample).
+    When every case has the same variables, probe and slab coordinates, and times that are
+    one clock cut at different ends (each case's times the start of the longest's), the arrays
+    are stacked directly, shorter runs padded with NaN: xarray's concat compares every
+    coordinate of every part, which takes seconds for hundreds of cases. Otherwise the
+    coordinates are joined outer (NaN where a case has no sample).
     """
     import xarray as xr
 
     first = parts[0]
     names = list(first.variables)
     fv = first.variables
-    same = all(
-        list(p.variables) == names
-        and all(
-            p.variables[n].dims == fv[n].dims
-            and p.variables[n].shape == fv[n].shape
-            and (n not in first.dims or np.array_equal(p.variables[n].values, fv[n].values))
-            for n in names
-        )
-        for p in parts[1:]
-    )
+    longest = None
+    if "time" in first.dims:
+        times = [p.variables["time"].values for p in parts if "time" in p.dims]
+        longest = max(times, key=len)
+        if not all(np.array_equal(t, longest[: t.size]) for t in times):
+            longest = False
+
+    def fits(p, n):
+        v, w = p.variables[n], fv[n]
+        if v.dims != w.dims:
+            return False
+        if "time" in v.dims:
+            return longest is not False and all(
+                a == b for d, a, b in zip(v.dims, v.shape, w.shape, strict=True) if d != "time"
+            )
+        return v.shape == w.shape and (n not in first.dims or np.array_equal(v.values, w.values))
+
+    same = all(list(p.variables) == names and all(fits(p, n) for n in names) for p in parts[1:])
     if not same:
         cased = [p.expand_dims(case=[i]) for p, i in zip(parts, indices, strict=True)]
         return xr.concat(
             cased, dim="case", join="outer", data_vars="all", coords="different", compat="equals"
         )
+
+    def padded(v):
+        values = v.values
+        if "time" not in v.dims or values.shape[v.dims.index("time")] == longest.size:
+            return values
+        axis = v.dims.index("time")
+        width = [(0, 0)] * values.ndim
+        width[axis] = (0, longest.size - values.shape[axis])
+        return np.pad(values.astype(float), width, constant_values=np.nan)
+
     data, coords = {}, {"case": ("case", np.asarray(indices, dtype=np.int32))}
     for n in names:
         v = fv[n]
+        if n == "time":
+            coords[n] = (v.dims, longest, v.attrs)
+            continue
         if n in first.dims:
             coords[n] = (v.dims, v.values, v.attrs)
             continue
-        stacked = np.stack([p.variables[n].values for p in parts])
+        stacked = np.stack([padded(p.variables[n]) for p in parts])
         target = coords if n in first.coords else data
         target[n] = (("case", *v.dims), stacked, v.attrs)
     return xr.Dataset(data, coords=coords)

@@ -184,6 +184,64 @@ def open_dataset(path: str | os.PathLike):
     return ds
 
 
+_ATTR_TYPES = (str, int, float, np.integer, np.floating, np.ndarray)
+
+
+def _plain(ds) -> bool:
+    """Whether ``ds`` holds only what :func:`_write_direct` encodes exactly as xarray would:
+    float, int and string variables, and str or numeric attributes."""
+    for v in ds.variables.values():
+        if v.dtype.kind == "O":
+            if not all(isinstance(x, str) for x in np.asarray(v.values).ravel()):
+                return False
+        elif v.dtype.kind not in "fi":
+            return False
+        packed = {"scale_factor", "add_offset", "calendar"} & set(v.encoding)
+        if packed or v.encoding.get("dtype", v.dtype) != v.dtype:
+            return False
+        attrs = v.attrs.values()
+        if any(isinstance(a, bool) or not isinstance(a, _ATTR_TYPES) for a in attrs):
+            return False
+    return not any(isinstance(a, bool) or not isinstance(a, _ATTR_TYPES) for a in ds.attrs.values())
+
+
+def _write_direct(ds, path: str) -> None:
+    """netCDF4 without xarray's encoding machinery (a case file in about half the time):
+    _FillValue NaN on float data variables and none on coordinates, the auxiliary coordinates
+    named in each variable's ``coordinates`` attribute, as xarray writes them."""
+    import netCDF4
+
+    dims = set(ds.dims)
+    aux = [n for n in ds.coords if n not in dims]
+    with netCDF4.Dataset(path, "w", format="NETCDF4") as nc:
+        for d, size in ds.sizes.items():
+            nc.createDimension(d, size)
+        for name, v in ds.variables.items():
+            kind = v.dtype.kind
+            coord = name in ds.coords
+            fill = np.nan if kind == "f" and not coord else None
+            var = nc.createVariable(name, str if kind == "O" else v.dtype, v.dims, fill_value=fill)
+            attrs = dict(v.attrs)
+            if not coord:
+                linked = [c for c in aux if set(ds.variables[c].dims) <= set(v.dims)]
+                if linked:
+                    attrs["coordinates"] = " ".join(linked)
+            var.setncatts(attrs)
+            values = np.asarray(v.values)
+            if kind == "O":
+                values = values.astype(object)
+            var[...] = values
+        orphan = [c for c in aux if not any(
+            c in (nc.variables[n].getncattr("coordinates").split()
+                  if "coordinates" in nc.variables[n].ncattrs() else [])
+            for n in ds.data_vars
+        )]  # fmt: skip
+        attrs = dict(ds.attrs)
+        if orphan:
+            attrs["coordinates"] = " ".join(orphan)
+        nc.setncatts(attrs)
+
+
 def write_netcdf(ds, path: str | os.PathLike) -> Path:
     """Write atomically: a temporary file in the same folder (with the umask's mode, not
     mkstemp's 0600), then an atomic rename. The file follows CF-1.8 (:func:`cf_view`)."""
@@ -193,7 +251,10 @@ def write_netcdf(ds, path: str | os.PathLike) -> Path:
     tmp = temporary_beside(path)
     try:
         disk = cf_view(ds)
-        disk.to_netcdf(tmp, engine="netcdf4", encoding=cf_encoding(disk))
+        if _plain(disk):
+            _write_direct(disk, tmp)
+        else:
+            disk.to_netcdf(tmp, engine="netcdf4", encoding=cf_encoding(disk))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
