@@ -107,7 +107,8 @@ def _read_toml(path: Path) -> dict:
 def case_command(
     case_file: Annotated[Path, typer.Argument(help="TOML file with one case's sections")],
     output: Annotated[
-        Path | None, typer.Option("--output", "-o", help="netCDF file (default results/<stem>.nc)")
+        Path | None,
+        typer.Option("--output", "-o", help="netCDF file (default: results/<stem>.nc beside it)"),
     ] = None,
     threads: Annotated[int, typer.Option(min=0, help="numba threads (0: all cores)")] = 0,
 ) -> None:
@@ -121,7 +122,8 @@ def case_command(
     from .materials import MaterialError
     from .simulation import ModelValidityError, simulate
 
-    output = output or Path("results") / f"{case_file.stem}.nc"
+    # like a study's, the default is beside the file, whatever the current folder
+    output = output or case_file.parent / "results" / f"{case_file.stem}.nc"
     bar = _progress_printer()
     try:
         ds = simulate(case, threads=threads or None, progress=bar)

@@ -342,8 +342,9 @@ def _grid(plt, n: int, width: float = 4.2, height: float = 3.4):
     cols = min(n, 4)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(
-        rows, cols, figsize=(width * cols, height * rows + 0.6), squeeze=False, sharey=True
-    )
+        rows, cols, figsize=(max(width * cols, 5.6), height * rows + 0.8), squeeze=False,
+        sharey=True,
+    )  # fmt: skip
     axes = list(axes.ravel())
     for ax in axes[n:]:
         ax.set_visible(False)
@@ -362,7 +363,17 @@ def _save(fig, out: Path, name: str, formats, plt, dpi: int = 120) -> list[Path]
 
 
 def _title(ds, what: str) -> str:
-    return f"{ds.attrs.get('study_name', 'study')}: {what}"
+    """The study's name and what the figure shows; a second line if some runs did not settle
+    (their end state, which the figure shows, may still have been changing)."""
+    title = f"{ds.attrs.get('study_name', 'study')}: {what}"
+    ok = ds["status"].values.astype(str) == "ok"
+    settled = per_case(ds, "settled")[ok]
+    unsettled = int(np.sum(settled == 0))
+    if unsettled:
+        title += (
+            f"\n({unsettled} of {ok.sum()} runs did not settle: their end state may still change)"
+        )
+    return title
 
 
 def _panel_title(ds, layout, point: dict) -> str:
@@ -433,7 +444,7 @@ def plot_histories(ds, layout, out, formats, plt) -> Figure:
         axes[-1].legend(fontsize=7, title=_pretty(layout.hue), title_fontsize=7, loc="upper left")
     if layout.seeds and len(all_seeds) > 1:
         _seed_legend(axes[0], all_seeds, "line")
-    fig.suptitle(_title(ds, "free-surface velocity"))
+    fig.suptitle(_title(ds, "free-surface velocity"), fontsize=11)
     fig_doc.paths = _save(fig, out, fig_doc.name, formats, plt)
     return fig_doc
 
@@ -572,7 +583,7 @@ def _scalar_figure(ds, layout, out, formats, plt, name, quantities, what, text, 
         axes[0].legend(fontsize=7, title=_pretty(layout.hue), title_fontsize=7, loc="upper left")
     _seed_legend(axes[-1], seeds if layout.seeds else [], "marker", key)
     spread = "; mean ± standard deviation over seeds" if layout.seeds else ""
-    fig.suptitle(_title(ds, what) + spread)
+    fig.suptitle(_title(ds, what + spread), fontsize=11)
     fig_doc.paths = _save(fig, out, name, formats, plt)
     return fig_doc
 

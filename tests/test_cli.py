@@ -82,3 +82,14 @@ def test_bad_key_is_a_clear_error_and_writes_nothing(tmp_path):
     assert "drive.velocty: unknown key (did you mean 'velocity'?)" in out.stderr
     assert str(case) in out.stderr
     assert not out_file.exists()
+
+
+def test_case_command_writes_beside_the_case_file_by_default(tmp_path):
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = run("case", str(case), cwd=elsewhere)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "results" / "tiny.nc").exists()
+    assert not (elsewhere / "results").exists()

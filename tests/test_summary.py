@@ -63,7 +63,9 @@ def cells(row: list[str]) -> list[str]:
 
 def test_no_severe_damage_is_never_shown_as_shielding_and_settled_runs_are_counted(tmp_path):
     nc = study_nc(tmp_path)
-    res = subprocess.run([LSM, "report", str(nc)], capture_output=True, text=True)
+    res = subprocess.run(
+        [LSM, "report", str(nc), "--format", "png,svg"], capture_output=True, text=True
+    )
     assert res.returncode == 0, res.stderr
     slow, fast = (cells(r) for r in table(res.stdout))
     assert slow[:3] == ["100 m/s", "2/2", "no severe damage"]
@@ -75,6 +77,8 @@ def test_no_severe_damage_is_never_shown_as_shielding_and_settled_runs_are_count
     index = (tmp_path / "report.md").read_text()
     assert "| 100 m/s | 2/2 | no severe damage |" in index
     assert "x = impact_velocity" in index
+    # the figures say that a run did not settle
+    assert "1 of 4 runs did not settle" in (tmp_path / "damage_fraction.svg").read_text()
 
 
 def test_older_files_without_the_end_state_say_so(tmp_path):
