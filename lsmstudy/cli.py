@@ -18,6 +18,7 @@ Exit codes (also in ``lsmstudy --help`` and docs/study-file.md):
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import tomllib
 from pathlib import Path
@@ -527,7 +528,7 @@ def prune_command(
 
     study, _ = _load(study_file, check=False)
     try:
-        with StudyLock(study.output) if study.output.exists() else _nothing():
+        with StudyLock(study.output) if study.output.exists() else contextlib.nullcontext():
             extra = orphans(study)
             for p in extra:
                 typer.echo(f"{'deleted' if yes else 'orphan'} {p}")
@@ -541,14 +542,6 @@ def prune_command(
         typer.echo(f"nothing to prune in {study.output}")
     elif not yes:
         typer.echo(f"{plural(len(extra), 'file')}; run with --yes to delete them")
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _progress_printer():

@@ -122,9 +122,12 @@ def choose_layout(ds, x=None, hue=None, facet=None) -> Layout:
     names = {n: f[0] for f in factors for n in f}  # a zipped name stands for its factor
     seeds = any(f[0] == "seed" for f in factors)
     chosen = {}
+    from .study import coordinate_name
+
     for role, name in (("x", x), ("hue", hue), ("facet", facet)):
         if name is None:
             continue
+        name = coordinate_name(name)  # "drive.velocity" is the coordinate impact_velocity
         if name == "seed":
             raise ReportError(
                 f"--{role} seed: seeds are never a layout axis; each figure shows every seed "
@@ -142,9 +145,7 @@ def choose_layout(ds, x=None, hue=None, facet=None) -> Layout:
         chosen["x"] = pick
         rest.remove(pick)
     if "hue" not in chosen and rest:
-        pick = next((n for n in rest if n != "facet"), rest[0])
-        chosen["hue"] = pick
-        rest.remove(pick)
+        chosen["hue"] = rest.pop(0)
     facets = [chosen["facet"]] if "facet" in chosen else []
     facets += rest
     return Layout(factors, chosen.get("x"), chosen.get("hue"), facets, seeds)
