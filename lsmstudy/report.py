@@ -592,9 +592,8 @@ def _scalar_figure(ds, layout, out, formats, plt, name, quantities, what, text, 
 def _sample_length_line(ds, ax, ok, facet) -> None:
     idx = select(ds, ok, facet)
     lengths = sorted(set(np.round(per_case(ds, "sample_length")[idx] * 1e3, 9)))
-    for k, length in enumerate(lengths):
-        ax.axhline(length, color="grey", ls=":", lw=0.9,
-                   label="sample length" if k == 0 else None)  # fmt: skip
+    for length in lengths:  # named in the figure's key, not in the colours' legend
+        ax.axhline(length, color="grey", ls=":", lw=0.9)
 
 
 def _no_severe_note(layout):
