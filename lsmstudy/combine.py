@@ -205,6 +205,7 @@ def _stack(parts: list, indices: list):
 
     same = all(list(p.variables) == names and all(fits(p, n) for n in names) for p in parts[1:])
     if not same:
+        parts = _with_every_variable(parts)
         cased = [p.expand_dims(case=[i]) for p, i in zip(parts, indices, strict=True)]
         return xr.concat(
             cased, dim="case", join="outer", data_vars="all", coords="different", compat="equals"
@@ -232,6 +233,27 @@ def _stack(parts: list, indices: list):
         target = coords if n in first.coords else data
         target[n] = (("case", *v.dims), stacked, v.attrs)
     return xr.Dataset(data, coords=coords)
+
+
+def _with_every_variable(parts: list) -> list:
+    """Each case with every data variable of any case (NaN where its file has none), so that
+    files written before a variable existed still combine with newer ones."""
+    import xarray as xr
+
+    example = {}
+    for p in parts:
+        for n, v in p.data_vars.variables.items():
+            example.setdefault(n, v)
+    out = []
+    for p in parts:
+        missing = {}
+        for n, v in example.items():
+            if n in p.variables or not set(v.dims) <= set(p.dims):
+                continue
+            shape = tuple(p.sizes[d] for d in v.dims)
+            missing[n] = xr.Variable(v.dims, np.full(shape, np.nan), v.attrs)
+        out.append(p.assign(missing) if missing else p)
+    return out
 
 
 def _get(case: dict, key: str):

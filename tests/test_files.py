@@ -92,3 +92,17 @@ def test_cases_that_end_at_different_times_share_one_clock_padded_with_nan(tmp_p
     fast.attrs, slow.attrs = {}, {}
     xr.testing.assert_allclose(fast, slow)
     assert fast["probe"].values.tolist() == [1, 2] and fast["slab"].size == 5
+
+
+def test_older_case_files_without_a_newer_variable_still_combine(tmp_path):
+    import lsmstudy.combine as combine
+    from lsmstudy.study import load_study
+
+    study = load_study(tmp_path / "s.toml", text="[sweep]\nseed = [0, 1]\n")
+    old, new = a_case_dataset(), a_case_dataset()
+    new["settled"] = ((), 1.0, {"units": "1", "long_name": "1 if the run settled"})
+    dataset.write_netcdf(old.drop_vars("wall_time"), study.case_file(study.cases[0].id))
+    dataset.write_netcdf(new, study.case_file(study.cases[1].id))
+    ds = combine.combine(study)
+    assert np.isnan(ds["settled"].values[0]) and ds["settled"].values[1] == 1.0
+    assert np.isnan(ds["wall_time"].values[0]) and ds["wall_time"].values[1] == 0.25
