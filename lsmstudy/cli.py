@@ -324,7 +324,8 @@ def run_command(
         typer.echo(f"  (tracebacks in {study.cases_dir}/<id>.failed.json)")
     if summary.orphans:
         typer.echo(
-            f"{plural(summary.orphans, 'file')} in {study.cases_dir} belong to no case of this "
+            f"{plural(summary.orphans, 'file')} in {study.cases_dir} "
+            f"{'belongs' if summary.orphans == 1 else 'belong'} to no case of this "
             "study (an older version of the file?); 'lsmstudy prune' lists and deletes them"
         )
     if summary.combined:
@@ -388,20 +389,39 @@ def status_command(
     extra = orphans(study)
     if extra:
         typer.echo(
-            f"{plural(len(extra), 'file')} belong to no case of this study (an older version of "
+            f"{plural(len(extra), 'file')} {'belongs' if len(extra) == 1 else 'belong'} to no "
+            "case of this study (an older version of "
             "the file, or another study sharing the folder); 'lsmstudy prune' deletes them"
         )
-    if table and counts["done"] and state == "same" and nc.exists():
-        from .combine import StaleResults, check_current
-        from .dataset import open_dataset
-
-        try:
-            check_current(study, nc)
-            _print_table(open_dataset(nc), f"summary per swept point (from {nc}):")
-        except StaleResults:
-            pass
+    if table and counts["done"]:
+        _status_table(study, nc, counts["done"])
     if counts["failed"] or counts["missing"]:
         raise typer.Exit(1)
+
+
+# above this many finished cases, status reads only a current study.nc, not the case files
+STATUS_READS = 400
+
+
+def _status_table(study, nc: Path, n_done: int) -> None:
+    """The summary table: from study.nc if it is this study file's as it is now, else (a run
+    in progress, an edited file) from the finished cases' own files, if not too many."""
+    from .combine import StaleResults, check_current, combine
+    from .dataset import open_dataset
+
+    try:
+        check_current(study, nc)
+        _print_table(open_dataset(nc), f"summary per swept point (from {nc}):")
+        return
+    except StaleResults:
+        pass
+    if n_done > STATUS_READS:
+        typer.echo(
+            f"(no summary table: {nc} is missing or stale, and reading {n_done} case files "
+            "would be slow; it is written when a run ends)"
+        )
+        return
+    _print_table(combine(study), "summary per swept point (from the finished cases' files):")
 
 
 def _study_nc(study: Path) -> Path:

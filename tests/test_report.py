@@ -3,6 +3,7 @@ tied to their study file, errors as messages, file modes, CF compliance and comm
 
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -214,7 +215,12 @@ def test_results_are_tied_to_their_study_file(tmp_path):
     st = lsm("status", path)
     assert st.returncode == 1  # a missing case
     assert "1 done, 0 failed, 1 missing" in st.stdout and "is stale" in st.stdout
-    assert "1 file belong to no case of this study" in st.stdout  # the 600 m/s case
+    assert "1 file belongs to no case of this study" in st.stdout  # the 600 m/s case
+    # the table from the finished cases' own files while study.nc is stale
+    assert "summary per swept point (from the finished cases' files)" in st.stdout
+    assert re.search(r"300 m/s +1/1 ", st.stdout)
+    assert re.search(r"500 m/s +0/1 +\(missing\)", st.stdout)
+    assert "600 m/s" not in st.stdout
     res = lsm("run", path, "--workers", "1")
     assert res.returncode == 0 and "1 file in" in res.stdout, res.stdout
     assert lsm("report", path).returncode == 0
