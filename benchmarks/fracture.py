@@ -13,6 +13,7 @@ reached, on 1 and on 2 threads.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 
@@ -36,11 +37,16 @@ def make_simulation(rows, cols, velocity, fracture: bool) -> Simulation:
         "drive": {"kind": "piston", "velocity": velocity},
         "voids": {"porosity": 0.10, "diameter": 5 * D},
         "fracture": {"criterion": "griffith" if fracture else "none"},
-        "numerics": {"rotation": True, "contacts": fracture},
+        "numerics": {"rotation": True},
         "outputs": {"n_probes": 0},
         "seed": 1,
     }
-    sim = Simulation(build_scene(resolve_case(case)))
+    scene = build_scene(resolve_case(case))
+    if not fracture:
+        # the elastic reference: no contact pass either. A case file may not switch contacts
+        # off where voids could meet; here it is the cost of the bare elastic step we compare
+        scene = dataclasses.replace(scene, contacts=False)
+    sim = Simulation(scene)
     sim.recompute_forces()
     return sim
 

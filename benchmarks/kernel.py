@@ -2,7 +2,8 @@
 
 Prints particle-steps per second of the time loop (200 steps after a warm-up, median of 5) on
 1 and on 2 threads, with rotation off (what ``rotation = "auto"`` picks for this y-uniform
-elastic scene) and on (the full rotational model, for comparison with LAMMPS bpm/rotational).
+elastic scene) and on (the full rotational model, for comparison with LAMMPS bpm/rotational),
+and, rotation off, what the energy guard inside the loop costs (a run checks it every 32 steps).
 
     python benchmarks/kernel.py [--rows 400] [--cols 400] [--steps 200] [--repeats 5]
 """
@@ -55,6 +56,17 @@ def measure(sim: Simulation, steps: int, repeats: int, threads: int) -> float:
     return statistics.median(rates)
 
 
+def guard_on(sim: Simulation) -> None:
+    """Turn on the energy guard inside the loop, as a run does (never tripping here)."""
+    from lsmstudy.kernels.state import GUARD_E0, GUARD_SCALE, GUARD_TOLERANCE
+    from lsmstudy.recorder import energy_error
+    from lsmstudy.simulation import GUARD_EVERY
+
+    _, e0, scale = energy_error(sim.energies(), None, 0.0)
+    sim.guard[GUARD_E0], sim.guard[GUARD_SCALE], sim.guard[GUARD_TOLERANCE] = e0, scale, 1.0
+    sim.guard_every = GUARD_EVERY
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=400)
@@ -72,6 +84,17 @@ def main() -> None:
             f"{sim.n_bonds0} bonds; 1 thread {one / 1e6:.1f} M particle-steps/s, "
             f"2 threads {two / 1e6:.1f} M ({two / one:.2f}x)"
         )
+        if not rotation:
+            # the same scene, the energy guard checked inside the loop as in a run
+            guarded = make_simulation(args.rows, args.cols, rotation)
+            guard_on(guarded)
+            g1 = measure(guarded, args.steps, args.repeats, 1)
+            g2 = measure(guarded, args.steps, args.repeats, 2)
+            print(
+                f"  with the energy guard every 32 steps: 1 thread {g1 / 1e6:.1f} M "
+                f"({100 * (one / g1 - 1):+.1f} %), 2 threads {g2 / 1e6:.1f} M "
+                f"({100 * (two / g2 - 1):+.1f} %)"
+            )
 
 
 if __name__ == "__main__":

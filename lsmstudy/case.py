@@ -188,10 +188,29 @@ SCHEMA: dict[str, dict[str, Param]] = {
             AUTO,
             "float",
             "s",
-            "simulated time after impact; auto: long enough for the free-surface record",
+            "simulated time after impact; auto: until the end state has settled (at least the "
+            "free-surface record's arrival, plateau and release; at most max_end_time)",
             low=0,
             low_open=True,
             auto=True,
+        ),
+        "max_end_time": P(
+            AUTO,
+            "float",
+            "s",
+            "cap of an auto end time; auto: the free-surface record's time plus 20 L / c_L",
+            low=0,
+            low_open=True,
+            auto=True,
+        ),
+        "settle_tolerance": P(
+            1e-3,
+            "float",
+            "1",
+            "settled: damage_fraction changes by at most this over the settling window "
+            "(2 L / c_L), and no slab's severity nor void's state changes",
+            low=0,
+            low_open=True,
         ),
         "damping_ratio": P(0.0, "float", "1", "bond dashpot damping ratio zeta", low=0, high=1),
         "rotation": P(
@@ -227,10 +246,10 @@ SCHEMA: dict[str, dict[str, Param]] = {
             auto=True,
         ),
         "energy_tolerance": P(
-            0.05,
+            0.01,
             "float",
             "1",
-            "validity guard: largest energy error accepted",
+            "validity guard: largest energy error accepted (checked every 32 steps)",
             low=0,
             low_open=True,
         ),
@@ -240,7 +259,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
             AUTO,
             "float",
             "s",
-            "time between samples; auto: end_time/400",
+            "time between samples; auto: 1/400 of the free-surface record's time",
             low=0,
             low_open=True,
             auto=True,
@@ -421,3 +440,12 @@ def _check_consistency(c: dict[str, Any]) -> None:
     g = c["grains"]
     if 0 < g["size"] < 2 * d:
         raise CaseError("grains.size", f"{g['size']:g} m is under 2 particle diameters")
+    n_probes = c["outputs"]["n_probes"]
+    if n_probes > 0 and s["length"] / (n_probes + 1) < 2 * d * (1 - 1e-9):
+        fit = max(0, math.floor(s["length"] / (2 * d) * (1 + 1e-9)) - 1)
+        raise CaseError(
+            "outputs.n_probes",
+            f"{n_probes} probe planes would stand {s['length'] / (n_probes + 1):g} m apart, "
+            f"closer than their slabs' width 2 d = {2 * d:g} m, so the slabs would overlap; "
+            f"at most {fit} fit in a {s['length']:g} m sample",
+        )

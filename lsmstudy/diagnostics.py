@@ -8,6 +8,7 @@ rho c_L u_p.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,77 +55,116 @@ def probe_velocity(vx: np.ndarray, probes: Probes) -> np.ndarray:
     return np.array([vx[m].mean() for m in probes.members])
 
 
-def pullback(time: np.ndarray, fsv: np.ndarray, rho_cl: float) -> tuple[float, float]:
-    """(pullback_velocity du, spall_strength rho c_L du / 2) from a free-surface record.
+# -- spall (MODEL.md section 8) -----------------------------------------------------------
+def pullback(
+    time: np.ndarray,
+    fsv: np.ndarray,
+    rho_cl: float,
+    plateau_duration: float,
+    spall_plane: bool,
+) -> tuple[float, float, str]:
+    """(pullback_velocity du, spall_strength rho c_L du / 2, why) from a free-surface record.
 
-    du is the drop from the first peak to the minimum that follows it, where the record rises
-    again after that minimum (a true pullback); NaN otherwise.
+    The plateau level u0 is the median of the record over the middle of the plateau (from 20 to
+    70 % of ``plateau_duration`` = 2 L_f / c_L after the arrival, where the record first reaches
+    half its maximum): the median, not the maximum, so that the lattice's ringing overshoot is
+    not taken for the peak. After the plateau the record is followed to the first local minimum
+    that a rebound ends: a rise above the running minimum by a quarter of the drop (and at
+    least 5 % of u0). du = u0 - that minimum. It counts only where there is such a rebound and
+    ``spall_plane`` (broken bonds at a spall plane); otherwise du is NaN and ``why`` says why.
     """
-    if fsv.size < 5 or not np.all(np.isfinite(fsv)):
-        return float("nan"), float("nan")
-    peak = float(np.max(fsv))
-    if peak <= 0:
-        return float("nan"), float("nan")
-    # first peak: first sample within 2 % of the maximum of the first rise
-    i_peak = int(np.argmax(fsv >= 0.98 * peak))
-    while i_peak + 1 < fsv.size and fsv[i_peak + 1] >= fsv[i_peak]:
-        i_peak += 1
-    rest = fsv[i_peak:]
-    i_min = int(np.argmin(rest))
-    if i_min == 0 or i_min == rest.size - 1 or rest[i_min:].max() <= rest[i_min] + 0.02 * peak:
-        return float("nan"), float("nan")
-    du = float(fsv[i_peak] - rest[i_min])
-    return du, rho_cl * du / 2.0
+    nan = float("nan")
+    if plateau_duration <= 0:
+        return nan, nan, "no release wave (a piston drive)"
+    if fsv.size < 5 or not np.all(np.isfinite(fsv)) or float(np.max(fsv)) <= 0:
+        return nan, nan, "no free-surface signal"
+    i_a = int(np.argmax(fsv >= 0.5 * float(np.max(fsv))))
+    t_a = time[i_a]
+    mid = (time >= t_a + 0.2 * plateau_duration) & (time <= t_a + 0.7 * plateau_duration)
+    if np.count_nonzero(mid) < 3:
+        return nan, nan, "no plateau: the record is too short or too coarse"
+    u0 = float(np.median(fsv[mid]))
+    after = np.flatnonzero(time > t_a + 0.7 * plateau_duration)
+    if after.size < 3:
+        return nan, nan, "no release: the record ends on the plateau"
+    low = np.inf
+    rebound = False
+    for i in after:
+        v = float(fsv[i])
+        if v < low:
+            low = v
+        elif u0 - low >= 0.05 * u0 and v > low + max(0.25 * (u0 - low), 0.05 * u0):
+            rebound = True
+            break
+    if not rebound:
+        return nan, nan, "no spall rebound in the free-surface record"
+    if not spall_plane:
+        return nan, nan, "no broken bonds at a spall plane"
+    du = u0 - low
+    return du, rho_cl * du / 2.0, "spall"
 
 
-# -- damage, voids and shielding at the end of a run (MODEL.md section 8) ------------------
-def slab_edges(n_rows: int, bin_rows: int, h: float, length: float) -> np.ndarray:
-    """Slab edges (m), falling between rows: slab s holds rows s*B .. (s+1)*B - 1."""
+# -- damage, pieces, voids and shielding at the end of a run (MODEL.md section 8) ----------
+WHOLE = 0.9  # a row is whole when one piece holds this share of its present particles
+SPALL_DAMAGE = 0.02  # broken share of a slab behind the damaged zone that marks a spall plane
+
+
+def slab_of_rows(n_rows: int, bin_rows: int) -> np.ndarray:
+    """Slab of each target row [n_rows]: B rows a slab; a last slab of a single row (which
+    would hold only 90 degree bonds) joins the one before it."""
     n_slabs = -(-n_rows // bin_rows)
-    edges = (np.arange(n_slabs + 1) * bin_rows - 0.5) * h
+    if n_slabs > 1 and n_rows % bin_rows == 1:
+        n_slabs -= 1
+    return np.minimum(np.arange(n_rows) // bin_rows, n_slabs - 1)
+
+
+def slab_edges(slab: np.ndarray, h: float, length: float) -> np.ndarray:
+    """Slab edges (m), halfway between the last row of a slab and the first of the next."""
+    first = np.flatnonzero(np.r_[True, np.diff(slab) > 0])
+    edges = np.r_[(first - 0.5) * h, length]
     return np.clip(edges, 0.0, length)
 
 
 def bonds_per_row(mask: np.ndarray, n_rows: int, n_cols: int) -> np.ndarray:
-    """Count of a per-slot mask [3n] by the row of each slot's near end [n_rows].
+    """Count of a per-slot mask [3n] by direction and by the row of each slot's near end:
+    [3, n_rows]. Slots are b = k n + p with particles row-major, a [3, rows, cols] block."""
+    return mask.reshape(3, n_rows, n_cols).sum(axis=2)
 
-    Slots are b = k n + p with particles row-major, so the mask is a [3, rows, cols] block.
+
+def damage_profile(initial, broken, slab):
+    """Broken / initial target bonds per slab, balanced over the three bond directions.
+
+    ``initial`` and ``broken`` are [3, n_rows] (``bonds_per_row``). A bond belongs to the slab
+    of its near end's row. Per slab, the fraction is the mean over the directions present of
+    broken / initial of that direction: where a slab holds the three directions equally (every
+    slab of a uniform lattice but the last, whose last row has only 90 degree bonds) it is
+    broken / initial, and the last slab is not biased toward its 90 degree bonds. NaN where a
+    slab has no bonds.
     """
-    return mask.reshape(3, n_rows, n_cols).sum(axis=(0, 2))
-
-
-def damage_profile(initial_per_row, broken_per_row, bin_rows):
-    """Broken / initial target bonds per slab of ``bin_rows`` rows (NaN in an empty slab).
-
-    A bond belongs to the slab of its near end's row: every slab of a uniform lattice then holds
-    the same bonds (B rows of in-row bonds and B layers of inter-row bonds), so the profile does
-    not alias.
-    """
-    n_rows = initial_per_row.size
-    n_slabs = -(-n_rows // bin_rows)
-    slab = np.arange(n_rows) // bin_rows
-    total = np.bincount(slab, weights=initial_per_row, minlength=n_slabs)
-    gone = np.bincount(slab, weights=broken_per_row, minlength=n_slabs)
+    n_slabs = int(slab.max()) + 1
+    frac = np.zeros(n_slabs)
+    n_dir = np.zeros(n_slabs)
+    for k in range(3):
+        total = np.bincount(slab, weights=initial[k], minlength=n_slabs)
+        gone = np.bincount(slab, weights=broken[k], minlength=n_slabs)
+        has = total > 0
+        frac[has] += gone[has] / total[has]
+        n_dir += has
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(total > 0, gone / np.maximum(total, 1), np.nan)
+        return np.where(n_dir > 0, frac / np.maximum(n_dir, 1), np.nan)
 
 
-def contiguous_depths(profile, edges, severe):
-    """(damaged_depth, shielded_depth) of a damage profile, m.
-
-    damaged: the run of slabs from the impact face with damage >= severe; shielded: the run
-    of slabs ending at the rear face with damage < severe. Empty slabs (NaN) end both runs.
-    """
-    n = profile.size
+def contiguous_depths(severe: np.ndarray, sound: np.ndarray, edges: np.ndarray):
+    """(damaged_depth, shielded_depth), m: the run of ``severe`` slabs from the impact face,
+    and the run of ``sound`` slabs ending at the rear face."""
+    n = severe.size
     k = 0
-    while k < n and profile[k] >= severe:
+    while k < n and severe[k]:
         k += 1
-    damaged = float(edges[k] - edges[0])
     m = n
-    while m > 0 and profile[m - 1] < severe:
+    while m > 0 and sound[m - 1]:
         m -= 1
-    shielded = float(edges[-1] - edges[m])
-    return damaged, shielded
+    return float(edges[k] - edges[0]), float(edges[-1] - edges[m])
 
 
 def particle_damage(n, bond_i, bond_j, target_bond, broken):
@@ -148,24 +188,206 @@ def void_collapse_profile(void_depth, collapsed, edges):
         return np.where(total > 0, hit / np.maximum(total, 1), np.nan)
 
 
-def end_state(sim, data: dict, coords: dict) -> None:
-    """Damage profile, shielding, void collapse and the damage map of a Simulation's state."""
+def row_pieces(label: np.ndarray, row: np.ndarray, n_rows: int):
+    """(dominant piece [n_rows], its share of the row's members [n_rows]); -1, 0 where a row
+    has no members. ``label`` and ``row`` are the members' piece labels and target rows."""
+    dominant = np.full(n_rows, -1, np.int64)
+    share = np.zeros(n_rows)
+    if label.size == 0:
+        return dominant, share
+    key = row.astype(np.int64) * (int(label.max()) + 1) + label
+    keys, counts = np.unique(key, return_counts=True)
+    rows = keys // (int(label.max()) + 1)
+    per_row = np.bincount(row, minlength=n_rows)
+    order = np.lexsort((-counts, rows))  # by row, the largest piece first
+    first = order[np.r_[True, np.diff(rows[order]) > 0]]
+    dominant[rows[first]] = keys[first] % (int(label.max()) + 1)
+    share[rows[first]] = counts[first] / per_row[rows[first]]
+    return dominant, share
+
+
+# void states (flag values of ``void_state``)
+INTACT, CRACKED, COLLAPSED = 0, 1, 2
+VOID_STATES = ("intact", "cracked", "collapsed")
+
+
+class VoidRims:
+    """What the void classification needs, prepared once per run: per void, its rim particles
+    (lattice indices, in rest-angle order) and the target bonds that touch its rim."""
+
+    def __init__(self, sim):
+        sc = sim.scene
+        lat = sc.lattice
+        voids = sc.microstructure.voids
+        first = -lat.row_start * lat.n_cols
+        self.rim = voids.rim + first
+        self.rim_start = voids.rim_start
+        n = lat.n_particles
+        i, j = lat.bond_i, lat.bond_j
+        bonds, start = [], [0]
+        on_rim = np.zeros(n, bool)
+        for v in range(voids.n_voids):
+            idx = self.rim[self.rim_start[v] : self.rim_start[v + 1]]
+            on_rim[:] = False
+            on_rim[idx] = True
+            b = np.flatnonzero(sim.target_bond & (on_rim[i] | on_rim[j]))
+            bonds.append(b)
+            start.append(start[-1] + b.size)
+        self.bonds = np.concatenate(bonds) if bonds else np.zeros(0, np.int64)
+        self.bond_start = np.array(start)
+        self.area0 = polygon_areas(lat.x, lat.y, self.rim, self.rim_start, lat.width)
+        self.x0, self.y0 = lat.x, lat.y
+        self.width = lat.width
+
+
+def void_states(sim, rims: VoidRims, held: np.ndarray, collapse_ratio: float):
+    """(state [n_voids] int8, area ratio [n_voids]) of every void now.
+
+    A rim particle is *held* when it belongs to a substantial piece of the target (``held``),
+    so that loose rim fragments and a free-flying sample's drift do not move the measure. The
+    area ratio is that of the polygon of the held rim particles, now against at rest. A void
+    is *collapsed* when that ratio is below ``collapse_ratio``, or when its rim is destroyed
+    (fewer than three rim particles held, or they span less than a quarter of the rim's rest
+    area: the void has been crushed into rubble; its ratio is then the whole rim's polygon's);
+    *cracked* when it is neither but a bond of its rim has broken; *intact* otherwise.
+    """
+    n_voids = rims.rim_start.size - 1
+    state = np.zeros(n_voids, np.int8)
+    ratio = np.zeros(n_voids)
+    broken = sim.state != 1
+    for v in range(n_voids):
+        idx = rims.rim[rims.rim_start[v] : rims.rim_start[v + 1]]
+        keep = idx[held[idx]]
+        one = np.array([0, keep.size])
+        a0 = polygon_areas(rims.x0, rims.y0, keep, one, rims.width)[0] if keep.size >= 3 else 0
+        destroyed = not (keep.size >= 3 and a0 >= 0.25 * rims.area0[v])
+        if not destroyed:
+            r = polygon_areas(sim.x, sim.y, keep, one, rims.width)[0] / a0
+        else:
+            full = np.array([0, idx.size])
+            r = polygon_areas(sim.x, sim.y, idx, full, rims.width)[0] / rims.area0[v]
+        ratio[v] = r
+        rim_bonds = rims.bonds[rims.bond_start[v] : rims.bond_start[v + 1]]
+        if destroyed or r < collapse_ratio:
+            state[v] = COLLAPSED
+        elif np.any(broken[rim_bonds]):
+            state[v] = CRACKED
+        else:
+            state[v] = INTACT
+    return state, ratio
+
+
+@dataclass
+class EndState:
+    """The end-state diagnostics of a Simulation at one moment (see ``assess``)."""
+
+    damage_fraction: float
+    profile: np.ndarray  # [n_slabs]
+    edges: np.ndarray  # [n_slabs + 1], m
+    severed: np.ndarray  # [n_slabs] bool: a through-crack or fragmentation crosses the slab
+    severe: np.ndarray  # [n_slabs] bool: severely fractured (damage or severed)
+    sound: np.ndarray  # [n_slabs] bool: not severe, and wholly in the rear piece
+    damaged_depth: float
+    shielded_depth: float  # NaN where nothing is severely fractured
+    severe_fracture: bool
+    rear_crack_depth: float  # front edge of the rear piece; NaN where one piece spans all
+    n_pieces: int
+    void_state: np.ndarray  # [n_voids] int8
+    void_area_ratio: np.ndarray  # [n_voids]
+
+    def same_as(self, other: EndState, tolerance: float) -> bool:
+        """The settling test: damage within ``tolerance``, and the same severe slabs, shielded
+        region and void states."""
+        return (
+            abs(self.damage_fraction - other.damage_fraction) <= tolerance
+            and np.array_equal(self.severe, other.severe)
+            and np.array_equal(self.sound, other.sound)
+            and np.array_equal(self.void_state, other.void_state)
+        )
+
+
+def assess(sim, rims: VoidRims | None = None) -> EndState:
+    """Damage profile, severity, pieces, shielding and void states of the present state."""
+    from .kernels.pieces import piece_labels
+
     sc = sim.scene
     lat = sc.lattice
     h = ROW_SPACING * lat.d
-    first = -lat.row_start * lat.n_cols  # lattice index of target site 0
-    broken = sim.state != 1
-    edges = slab_edges(sc.n_target_rows, sc.bin_rows, h, sc.length)
-    # per row of the whole lattice (flyer rows first), then the target's rows alone
-    initial = bonds_per_row(sim.target_bond, lat.n_rows, lat.n_cols)
-    gone = bonds_per_row(sim.target_bond & broken, lat.n_rows, lat.n_cols)
     first_row = -lat.row_start
-    profile = damage_profile(initial[first_row:], gone[first_row:], sc.bin_rows)
-    coords["depth"] = 0.5 * (edges[:-1] + edges[1:])
-    data["damage_profile"] = profile
-    damaged, shielded = contiguous_depths(profile, edges, sc.severe_damage)
-    data["damaged_depth"] = damaged
-    data["shielded_depth"] = shielded
+    n_rows = sc.n_target_rows
+    broken = sim.state != 1
+    slab = slab_of_rows(n_rows, sc.bin_rows)
+    edges = slab_edges(slab, h, sc.length)
+    initial = bonds_per_row(sim.target_bond, lat.n_rows, lat.n_cols)[:, first_row:]
+    gone = bonds_per_row(sim.target_bond & broken, lat.n_rows, lat.n_cols)[:, first_row:]
+    profile = damage_profile(initial, gone, slab)
+    # pieces of the target, and which one holds each row
+    label = piece_labels(lat.bond_j, sim.state, sc.is_target)
+    members = np.flatnonzero(sc.is_target)
+    rows = lat.row[members].astype(np.int64)
+    dominant, share = row_pieces(label[members], rows, n_rows)
+    whole = share >= WHOLE
+    rear = dominant[n_rows - 1]
+    in_rear = whole & (dominant == rear)
+    n_slabs = profile.size
+    severed = np.zeros(n_slabs, bool)
+    in_rear_slab = np.ones(n_slabs, bool)
+    for q in range(n_slabs):
+        r = slab == q
+        pieces = np.unique(dominant[r & whole])
+        severed[q] = bool(np.any(~whole[r] & (share[r] > 0)) or pieces.size > 1)
+        in_rear_slab[q] = bool(np.all(in_rear[r] | (share[r] == 0)))
+    with np.errstate(invalid="ignore"):
+        heavy = np.nan_to_num(profile, nan=0.0) >= sc.severe_damage
+    severe = heavy | severed
+    sound = ~severe & in_rear_slab
+    severe_fracture = bool(np.any(severe) or not np.all(in_rear_slab))
+    damaged, shielded = contiguous_depths(severe, sound, edges)
+    not_rear = np.flatnonzero(~in_rear & (share > 0))
+    rear_crack = float((not_rear.max() + 0.5) * h) if not_rear.size else math.nan
+    n_pieces = int(np.unique(dominant[whole]).size)
+    if rims is not None:
+        # substantial pieces: at least two rows' worth of particles (not loose fragments)
+        lab = label[members]
+        big = np.zeros(lat.n_particles, bool)
+        big[members] = np.bincount(lab, minlength=lat.n_particles)[lab] >= 2 * lat.n_cols
+        vs, ratio = void_states(sim, rims, big, sc.collapse_ratio)
+    else:
+        vs, ratio = np.zeros(0, np.int8), np.zeros(0)
+    return EndState(
+        damage_fraction=sim.damage_fraction(),
+        profile=profile,
+        edges=edges,
+        severed=severed,
+        severe=severe,
+        sound=sound,
+        damaged_depth=damaged,
+        shielded_depth=shielded if severe_fracture else math.nan,
+        severe_fracture=severe_fracture,
+        rear_crack_depth=min(rear_crack, sc.length) if math.isfinite(rear_crack) else rear_crack,
+        n_pieces=n_pieces,
+        void_state=vs,
+        void_area_ratio=ratio,
+    )
+
+
+def _share(flag: np.ndarray, among: np.ndarray) -> float:
+    return float(np.mean(flag[among])) if among.any() else math.nan
+
+
+def end_state(sim, state: EndState, data: dict, coords: dict) -> None:
+    """Write an EndState and the damage map into a run's outputs."""
+    sc = sim.scene
+    lat = sc.lattice
+    coords["depth"] = 0.5 * (state.edges[:-1] + state.edges[1:])
+    data["damage_profile"] = state.profile
+    data["slab_severed"] = state.severed.astype(np.int8)
+    data["damaged_depth"] = state.damaged_depth
+    data["shielded_depth"] = state.shielded_depth
+    data["severe_fracture"] = np.int8(state.severe_fracture)
+    data["rear_crack_depth"] = state.rear_crack_depth
+    data["n_pieces"] = np.int32(state.n_pieces)
+    broken = sim.state != 1
     pd = particle_damage(lat.n_particles, lat.bond_i, lat.bond_j, sim.target_bond, broken)
     keep = np.flatnonzero(sc.is_target)
     data["particle_depth"] = lat.x[keep].astype(np.float32)
@@ -176,18 +398,29 @@ def end_state(sim, data: dict, coords: dict) -> None:
     data["measured_porosity"] = voids.porosity if voids is not None else 0.0
     n_voids = voids.n_voids if voids is not None else 0
     data["n_voids"] = n_voids
+    n_slabs = state.profile.size
     if n_voids:
-        rim = voids.rim + first
-        a0 = polygon_areas(lat.x, lat.y, rim, voids.rim_start, lat.width)
-        a = polygon_areas(sim.x, sim.y, rim, voids.rim_start, lat.width)
-        ratio = a / a0
-        collapsed = ratio < sc.collapse_ratio
+        collapsed = state.void_state == COLLAPSED
+        intact = state.void_state == INTACT
         coords["void"] = np.arange(n_voids)
-        data["void_area_ratio"] = ratio
+        data["void_area_ratio"] = state.void_area_ratio
+        data["void_state"] = state.void_state
         data["void_depth"] = voids.centre_x
         data["void_size"] = voids.diameter
-        data["void_collapse_profile"] = void_collapse_profile(voids.centre_x, collapsed, edges)
+        data["void_collapse_profile"] = void_collapse_profile(
+            voids.centre_x, collapsed, state.edges
+        )
         data["collapsed_void_fraction"] = float(np.mean(collapsed))
+        near = voids.centre_x < 0.5 * sc.length
+        data["near_collapsed_fraction"] = _share(collapsed, near)
+        data["far_collapsed_fraction"] = _share(collapsed, ~near)
+        data["far_intact_fraction"] = _share(intact, ~near)
     else:
-        data["void_collapse_profile"] = np.full(profile.size, np.nan)
-        data["collapsed_void_fraction"] = float("nan")
+        data["void_collapse_profile"] = np.full(n_slabs, np.nan)
+        for name in (
+            "collapsed_void_fraction",
+            "near_collapsed_fraction",
+            "far_collapsed_fraction",
+            "far_intact_fraction",
+        ):
+            data[name] = math.nan

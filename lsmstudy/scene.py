@@ -52,7 +52,11 @@ class Scene:
     dt: float
     time_step_factor: float
     max_time_step_factor: float
-    end_time: float
+    end_time: float  # explicit: the end; auto: the earliest end
+    max_end_time: float  # explicit: = end_time; auto: the cap
+    settle_window: float
+    settle_tolerance: float
+    auto_end: bool
     output_interval: float
     rotation: bool
     contacts: bool
@@ -83,7 +87,9 @@ class Scene:
             "numerics.time_step": self.dt,
             "numerics.time_step_factor": self.time_step_factor,
             "numerics.max_time_step_factor": self.max_time_step_factor,
-            "numerics.end_time": self.end_time,
+            "numerics.end_time": self.end_time,  # the run replaces it by its actual end
+            "numerics.max_end_time": self.max_end_time,
+            "numerics.settle_window": self.settle_window,
             "numerics.friction_velocity": self.friction_velocity,
             "numerics.damping_coefficient": self.gamma,
             "numerics.contact_skin": self.contact_skin,
@@ -123,21 +129,85 @@ def geometry(case: dict):
 
 
 def switches(case: dict) -> tuple[bool, bool]:
-    """(rotation, contacts) as the case asks, ``auto`` resolved."""
+    """(rotation, contacts) as the case asks, ``auto`` resolved.
+
+    ``auto`` turns a feature off only where it cannot matter. An explicit ``false`` where it
+    does matter is refused: without rotation, fragments and cracked material resist rigid
+    rotation and break bonds they should not; without contacts, particles that meet without a
+    bond pass through each other and the energy of their meeting goes unbooked.
+    """
     num, crit = case["numerics"], case["fracture"]["criterion"]
-    rotation = num["rotation"]
+    needs_rotation = not (_is_uniform_in_y(case) and crit == "none")
+    needs_contacts = (
+        case["drive"]["kind"] == "flyer" or crit != "none" or case["voids"]["porosity"] > 0
+    )
+    rotation, contacts = num["rotation"], num["contacts"]
     if rotation == AUTO:
-        rotation = not (_is_uniform_in_y(case) and crit == "none")
-    contacts = num["contacts"]
+        rotation = needs_rotation
+    elif not rotation and needs_rotation:
+        why = [
+            w
+            for w, on in (
+                ("voids", case["voids"]["porosity"] > 0),
+                ("grains", case["grains"]["size"] > 0),
+                ("bond disorder", case["fracture"]["weibull_modulus"] > 0),
+                (f"fracture (criterion {crit})", crit != "none"),
+            )
+            if on
+        ]
+        raise CaseError(
+            "numerics.rotation",
+            f"false is refused for a scene with {' and '.join(why)}: particles there turn, and "
+            "a lattice without rotation makes fragments resist rigid rotation and break bonds "
+            'they should not. Remove the key (or set it to "auto"); auto turns rotation off '
+            "only where symmetry keeps every rotation zero (a y-uniform scene without fracture)",
+        )
     if contacts == AUTO:
-        contacts = (
-            case["drive"]["kind"] == "flyer" or crit != "none" or case["voids"]["porosity"] > 0
+        contacts = needs_contacts
+    elif not contacts and needs_contacts:
+        why = [
+            w
+            for w, on in (
+                ("a flyer (it meets the target by contact only)", case["drive"]["kind"] == "flyer"),
+                (f"fracture (criterion {crit})", crit != "none"),
+                ("voids (their walls can meet)", case["voids"]["porosity"] > 0),
+            )
+            if on
+        ]
+        raise CaseError(
+            "numerics.contacts",
+            f"false is refused for a scene with {' and '.join(why)}: particles without a bond "
+            "would pass through each other, and the energy of their meeting would go "
+            'unbooked. Remove the key (or set it to "auto"); auto turns contacts off only '
+            "where no two unbonded particles can meet",
         )
     return bool(rotation), bool(contacts)
 
 
-def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length: float):
-    """(dt, C_max, end_time, output_interval); refuses an unstable time step."""
+@dataclass(frozen=True)
+class Clock:
+    """The run's times (s): the time step, its stability limit as a factor, the earliest and
+    latest end, the settling window and the output interval."""
+
+    dt: float
+    max_time_step_factor: float
+    end_time: float  # explicit: the end; auto: the earliest end (the free-surface record's)
+    max_end_time: float  # explicit: = end_time; auto: the cap
+    settle_window: float
+    output_interval: float
+    auto_end: bool
+
+
+def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length: float) -> Clock:
+    """The run's times; refuses an unstable time step.
+
+    An explicit end time is reached exactly: dt is the requested C d / c_L or a little less,
+    so that a whole number of steps lands on it. ``auto`` runs at least until the free-surface
+    record is complete (flyer: arrival L / c_L, the plateau 2 L_f / c_L, and as long again for
+    the release; piston: arrival and as long again), then until the end state has settled over
+    a window of one elastic round trip 2 L / c_L (any reverberation that could break bonds
+    again passes every depth twice in it), at most until max_end_time.
+    """
     num = case["numerics"]
     c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
     c = num["time_step_factor"]
@@ -145,19 +215,38 @@ def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length:
         raise TimeStepError(
             "numerics.time_step_factor",
             f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
-            f"needs omega_max dt < 2; rotation {'on' if rotation else 'off'}, damping ratio "
-            f"{num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
+            f"needs a spectral radius <= 1; rotation {'on' if rotation else 'off'}, damping "
+            f"ratio {num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
         )
     dt = c * spr.d / spr.c_l
-    end_time = num["end_time"]
-    if end_time == AUTO:
-        # flyer: arrival L/c_L, plateau 2 L_f/c_L, then as long again for the release;
-        # piston: arrival plus as long again
-        end_time = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
+    record = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
+    window = 2 * length / spr.c_l
+    auto_end = num["end_time"] == AUTO
+    if auto_end:
+        end_time = record
+        cap = num["max_end_time"]
+        cap = record + 20 * length / spr.c_l if cap == AUTO else float(cap)
+        if cap < end_time:
+            raise CaseError(
+                "numerics.max_end_time",
+                f"{cap:g} s is shorter than the free-surface record needs ({end_time:.4g} s)",
+            )
+    else:
+        end_time = float(num["end_time"])
+        dt = end_time / math.ceil(end_time / dt - 1e-9)
+        cap = end_time
     out_dt = case["outputs"]["output_interval"]
     if out_dt == AUTO:
-        out_dt = end_time / 400
-    return dt, c_max, float(end_time), float(max(out_dt, dt))
+        out_dt = record / 400 if auto_end else end_time / 400
+    return Clock(
+        dt=dt,
+        max_time_step_factor=c_max,
+        end_time=float(end_time),
+        max_end_time=float(cap),
+        settle_window=float(window),
+        output_interval=float(max(out_dt, dt)),
+        auto_end=auto_end,
+    )
 
 
 def describe(case: dict, check_voids: bool = True) -> dict:
@@ -169,7 +258,7 @@ def describe(case: dict, check_voids: bool = True) -> dict:
     mat, spr, n_rows, n_cols, n_flyer = geometry(case)
     h = ROW_SPACING * spr.d
     rotation, contacts = switches(case)
-    dt, _, end_time, _ = clock(case, spr, rotation, (n_rows - 1) * h, n_flyer * h)
+    times = clock(case, spr, rotation, (n_rows - 1) * h, n_flyer * h)
     n_sites = (n_rows + n_flyer) * n_cols
     removed = 0
     v = case["voids"]
@@ -180,9 +269,11 @@ def describe(case: dict, check_voids: bool = True) -> dict:
     return {
         "n_sites": n_sites,
         "n_particles": n_sites - removed,
-        "n_steps": math.ceil(end_time / dt - 1e-9),
-        "time_step": dt,
-        "end_time": end_time,
+        "n_steps": math.ceil(times.end_time / times.dt - 1e-9),
+        "max_steps": math.ceil(times.max_end_time / times.dt - 1e-9),
+        "time_step": times.dt,
+        "end_time": times.end_time,
+        "max_end_time": times.max_end_time,
         "rotation": rotation,
         "contacts": contacts,
     }
@@ -280,7 +371,7 @@ def assemble_scene(
     is_target = is_target & present
 
     rotation, contacts = switches(case)
-    dt, c_max, end_time, out_dt = clock(case, spr, rotation, length, flyer_length)
+    times = clock(case, spr, rotation, length, flyer_length)
     c = num["time_step_factor"]
     v_eps = num["friction_velocity"]
     if v_eps == AUTO:
@@ -306,11 +397,15 @@ def assemble_scene(
         n_target_rows=n_rows,
         length=length,
         flyer_length=flyer_length,
-        dt=dt,
+        dt=times.dt,
         time_step_factor=c,
-        max_time_step_factor=c_max,
-        end_time=float(end_time),
-        output_interval=float(out_dt),
+        max_time_step_factor=times.max_time_step_factor,
+        end_time=times.end_time,
+        max_end_time=times.max_end_time,
+        settle_window=times.settle_window,
+        settle_tolerance=float(num["settle_tolerance"]),
+        auto_end=times.auto_end,
+        output_interval=times.output_interval,
         rotation=bool(rotation),
         contacts=bool(contacts),
         fracture=crit != "none",

@@ -20,10 +20,18 @@ from .case import resolve_case
 from .kernels.state import (
     ACC_CONTACT,
     BOOKED,
+    BOOKED_PENDING,
+    GUARD_E0,
+    GUARD_ERROR,
+    GUARD_SCALE,
+    GUARD_STOP,
+    GUARD_TOLERANCE,
     N_ACC,
     N_COUNTS,
+    N_GUARD,
     N_PAIRS,
     N_REBUILDS,
+    N_STEPS,
     NEEDED,
     REBUILD,
     Books,
@@ -46,6 +54,25 @@ class ModelValidityError(RuntimeError):
 
 
 _COMPILE_TIME: list[float] = []
+# steps between the energy checks inside the compiled loop (about 1 % of a step's cost each)
+GUARD_EVERY = 32
+
+
+def _spall_plane(state) -> bool:
+    """Broken bonds at a spall plane: the rear piece has come off (a through-crack behind the
+    damaged region), or a slab behind the damaged region holds a local peak of damage."""
+    from .diagnostics import SPALL_DAMAGE
+
+    if math.isfinite(state.rear_crack_depth) and state.rear_crack_depth > state.damaged_depth:
+        return True
+    prof = np.nan_to_num(state.profile, nan=0.0)
+    behind = 0.5 * (state.edges[:-1] + state.edges[1:]) > state.damaged_depth
+    for q in np.flatnonzero(behind):
+        lo = prof[q - 1] if q > 0 else 0.0
+        hi = prof[q + 1] if q + 1 < prof.size else 0.0
+        if prof[q] >= SPALL_DAMAGE and prof[q] > lo and prof[q] >= hi:
+            return True
+    return False
 
 
 def _kernels():
@@ -155,6 +182,9 @@ class Simulation:
         )
         n_chunks = scene.chunk_rows.size - 1
         self.books = Books(z(N_ACC), z(n_chunks), z(n_chunks, np.int64))
+        # the energy guard inside the loop: off until a run has taken its first sample
+        self.guard = z(N_GUARD)
+        self.guard_every = 0
         self.time = 0.0
         self.step = 0
         self.target_bond = (state == 1) & scene.is_target[lat.bond_i] & scene.is_target[lat.bond_j]
@@ -229,12 +259,19 @@ class Simulation:
                 self.constants,
                 self.boundary,
                 self.books,
+                self.guard,
+                self.guard_every,
                 sc.rotation,
                 sc.fracture,
                 sc.contacts,
             )
             if self.contacts.counts[NEEDED] > 0:
                 self._grow_pairs()
+            if self.contacts.counts[GUARD_STOP]:
+                self.step = int(self.contacts.counts[N_STEPS])
+                self.time = self.step * sc.dt
+                self.check_validity(float(self.guard[GUARD_ERROR]), self.guard[GUARD_TOLERANCE])
+                raise AssertionError("the energy guard stopped the loop without cause")
         self.step += n_steps
         self.time = self.step * sc.dt
 
@@ -252,8 +289,10 @@ class Simulation:
     def energies(self) -> dict[str, float]:
         """The ledger's terms (``kernels.state.LEDGER``) now."""
         out = {"kinetic_energy": self.kinetic_energy(), "strain_energy": self.strain_energy()}
+        acc = self.books.acc
         for index, name in enumerate(BOOKED):
-            out[name] = float(self.books.acc[index])
+            # the work done so far: booked, less what the next half-kick has yet to do
+            out[name] = float(acc[index] - acc[BOOKED_PENDING[index]])
         return out
 
     def probe_stress(self, probes) -> np.ndarray:
@@ -293,47 +332,89 @@ class Simulation:
     def run(
         self, progress: Callable[[float], None] | None = None, energy_tolerance: float | None = None
     ) -> dict[str, Any]:
-        """Run to the scene's end time; returns the arrays for the dataset."""
-        from .diagnostics import end_state, pullback
+        """Run to the scene's end (its end time, or until its end state settles); returns the
+        arrays for the dataset.
+
+        Outputs are sampled every output interval and at the end. The end-state diagnostics
+        are assessed every quarter of the settling window; the end state has settled when it
+        is the same (``EndState.same_as``) as one window before. An auto end stops at the
+        first such check after the free-surface record is complete, or at the cap.
+        """
+        from .diagnostics import VoidRims, assess, end_state, pullback
         from .recorder import Recorder
 
         sc = self.scene
         t_start = _time.perf_counter()
-        if energy_tolerance is None:
-            energy_tolerance = sc.energy_tolerance
+        tolerance = sc.energy_tolerance if energy_tolerance is None else energy_tolerance
+        self.guard[GUARD_TOLERANCE] = tolerance
         recorder = Recorder(self)
-        steps_per_out = max(1, round(sc.output_interval / sc.dt))
-        n_steps = math.ceil(sc.end_time / sc.dt - 1e-9)
-        n_out = n_steps // steps_per_out + 1
+        dt = sc.dt
+        per_sample = max(1, round(sc.output_interval / dt))
+        n_min = math.ceil(sc.end_time / dt - 1e-9)
+        n_max = math.ceil(sc.max_end_time / dt - 1e-9) if sc.auto_end else n_min
+        per_check = max(1, round(sc.settle_window / 4 / dt))
+        window = 4 * per_check
+        micro = sc.microstructure
+        has_voids = micro is not None and micro.voids is not None and micro.voids.n_voids > 0
+        rims = VoidRims(self) if has_voids else None
+        checks: list[tuple[int, Any]] = []
         loop_time = 0.0
+        end_reason = "end_time"
         with _numba_threads(self.threads):
             self.recompute_forces()
-            for k in range(n_out):
-                if k > 0:
-                    t0 = _time.perf_counter()
-                    self.advance(steps_per_out)
-                    loop_time += _time.perf_counter() - t0
-                err = recorder.sample(self)
-                self.check_validity(err, energy_tolerance)
+            self._sample(recorder, tolerance)
+            self.guard[GUARD_E0] = recorder.e0
+            self.guard[GUARD_SCALE] = recorder.e_scale
+            self.guard_every = GUARD_EVERY
+            checks.append((0, assess(self, rims)))
+            while self.step < n_max:
+                target = min(
+                    (self.step // per_sample + 1) * per_sample,
+                    (self.step // per_check + 1) * per_check,
+                    n_max,
+                )
+                t0 = _time.perf_counter()
+                self.advance(target - self.step)
+                loop_time += _time.perf_counter() - t0
+                last = self.step == n_max
+                sampled = self.step % per_sample == 0 or last
+                if sampled:
+                    self._sample(recorder, tolerance)
+                if self.step % per_check == 0 or last:
+                    checks.append((self.step, assess(self, rims)))
+                    if sc.auto_end and self.step >= n_min and self._settled(checks, window):
+                        end_reason = "settled"
+                        if not sampled:
+                            self._sample(recorder, tolerance)
+                        break
+                    del checks[: max(0, len(checks) - 8)]
                 if progress is not None:
-                    progress(self.time / sc.end_time)
+                    progress(self.step / n_max)
+            else:
+                end_reason = "max_end_time" if sc.auto_end else "end_time"
+        final = checks[-1][1]
+        settled, rate = self._settled(checks, window), self._damage_rate(checks, window)
         data, coords = recorder.arrays()
-        end_state(self, data, coords)
-        du, sigma = pullback(
-            coords["time"], data["free_surface_velocity"], sc.material.density * sc.springs.c_l
+        end_state(self, final, data, coords)
+        du, sigma, spall_note = pullback(
+            coords["time"],
+            data["free_surface_velocity"],
+            sc.material.density * sc.springs.c_l,
+            2 * sc.flyer_length / sc.springs.c_l,
+            _spall_plane(final),
         )
         wall = _time.perf_counter() - t_start
-        steps_done = self.step
+        n_present = int(np.count_nonzero(sc.present))
         data.update(
             {
                 "wall_time": wall,
                 "loop_time": loop_time,
                 "compile_time": _COMPILE_TIME[0] if _COMPILE_TIME else float("nan"),
-                "n_particles": int(np.count_nonzero(sc.present)),
+                "n_particles": n_present,
                 "n_bonds": self.n_bonds0,
-                "n_steps": steps_done,
-                "particle_steps_per_second": sc.n_particles * steps_done / max(loop_time, 1e-12),
-                "time_step": sc.dt,
+                "n_steps": self.step,
+                "particle_steps_per_second": n_present * self.step / max(loop_time, 1e-12),
+                "time_step": dt,
                 "max_time_step_factor": sc.max_time_step_factor,
                 "sample_length": sc.length,
                 "flyer_thickness": sc.flyer_length,
@@ -343,9 +424,40 @@ class Simulation:
                 "pullback_velocity": du,
                 "spall_strength": sigma,
                 "max_energy_error": float(np.max(data["energy_error"])),
+                "settled": np.int8(settled),
+                "final_damage_rate": rate,
             }
         )
-        return {"data": data, "coords": coords}
+        notes = {"end_reason": end_reason, "spall": spall_note, "end_time": self.time}
+        return {"data": data, "coords": coords, "notes": notes}
+
+    def _sample(self, recorder, tolerance: float) -> None:
+        err = recorder.sample(self)
+        self.guard[GUARD_SCALE] = recorder.e_scale
+        self.check_validity(err, tolerance)
+
+    @staticmethod
+    def _reference(checks: list, window: int):
+        """The latest check at least a settling window before the last one (else the first)."""
+        step = checks[-1][0]
+        for s, state in reversed(checks[:-1]):
+            if s <= step - window:
+                return s, state
+        return checks[0]
+
+    def _settled(self, checks: list, window: int) -> bool:
+        if len(checks) < 2:
+            return True
+        _, ref = self._reference(checks, window)
+        return checks[-1][1].same_as(ref, self.scene.settle_tolerance)
+
+    def _damage_rate(self, checks: list, window: int) -> float:
+        """d(damage_fraction)/dt over the last settling window (1/s)."""
+        step, now = checks[-1]
+        s, ref = self._reference(checks, window)
+        if step == s:
+            return 0.0
+        return (now.damage_fraction - ref.damage_fraction) / ((step - s) * self.scene.dt)
 
     def check_validity(self, energy_error: float, tolerance: float) -> None:
         """Stop with a ModelValidityError where the numbers no longer mean anything."""
@@ -420,15 +532,20 @@ def run_case(
     out = Simulation(scene, threads=threads).run(progress=progress)
     out["data"]["wall_time"] = _time.perf_counter() - t0
     out["case"] = resolved
+    notes = out.pop("notes")
+    used = scene.used()
+    used["numerics.end_time"] = notes["end_time"]
     out["attrs"] = {
         "lsmstudy_version": __version__,
         "rotation": "true" if scene.rotation else "false",
         "contacts": "true" if scene.contacts else "false",
         "time_step_factor": scene.time_step_factor,
-        "end_time": scene.end_time,
+        "end_time": notes["end_time"],
+        "end_reason": notes["end_reason"],
+        "spall": notes["spall"],
         "output_interval": scene.output_interval,
         "status": "ok",
-        **{f"used.{key}": value for key, value in scene.used().items()},
+        **{f"used.{key}": value for key, value in used.items()},
     }
     return out
 

@@ -108,7 +108,8 @@ def custom_simulation(
     num = dict(case.get("numerics", {}))
     num.setdefault("rotation", rotation)
     num.setdefault("contacts", contacts)
-    num.setdefault("end_time", 1e-9)
+    # auto: dt is exactly C d / c_L (an explicit end time would shorten it to land on the end)
+    num.setdefault("end_time", "auto")
     case["numerics"] = num
     case.setdefault("fracture", {"criterion": "none"})
     case.setdefault("material", {"preset": "alumina", "friction_coefficient": 0.0})

@@ -108,11 +108,10 @@ def test_the_books_of_a_free_rear_close_to_second_order_in_dt():
     assert ratio == pytest.approx(4.0, rel=0.15)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the rear dashpot's absorbed energy is booked to first order in dt: the ledger gap "
-    "halves with dt (1.2e-5, 5.8e-6, 2.9e-6 J at C = 0.1, 0.05, 0.025) instead of quartering",
-)
 def test_the_books_of_an_absorbing_rear_close_to_second_order_in_dt():
-    ratio = worst_gap("absorbing", 0.1) / worst_gap("absorbing", 0.05)
-    assert ratio == pytest.approx(4.0, rel=0.15)
+    # booked as the whole work of each force when evaluated, the gap halved with dt (1.2e-5,
+    # 5.8e-6, 2.9e-6 J at C = 0.1, 0.05, 0.025); less the pending half-kick (kernels.state)
+    # it is 1.1e-7, 3.4e-8, 8.4e-9 J: second order, with the asymptote reached below C = 0.05
+    coarse, fine = worst_gap("absorbing", 0.05), worst_gap("absorbing", 0.025)
+    assert coarse / fine == pytest.approx(4.0, rel=0.15)
+    assert worst_gap("absorbing", 0.1) < 0.1 * 1.2e-5

@@ -160,9 +160,17 @@ def test_pullback_and_spall_strength_from_the_free_surface_record():
 
     t = np.linspace(0, 1e-6, 201)
     rise = np.clip(t / 1e-7, 0, 1) * 100.0
+    ringing = 8.0 * np.sin(2 * np.pi * t / 2e-8) * (t > 1e-7)  # overshoot is not the peak
     dip = 30.0 * np.exp(-(((t - 5e-7) / 5e-8) ** 2))
-    du, sigma = pullback(t, rise - dip, 3900 * 10_000.0)
-    assert du == pytest.approx(30.0, rel=1e-3)
-    assert sigma == pytest.approx(3900 * 10_000.0 * du / 2, rel=1e-12)  # rho c_L du / 2
-    flat, _ = pullback(t, rise, 3900 * 10_000.0)  # no pullback: NaN
-    assert math.isnan(flat)
+    rho_cl, plateau = 3900 * 10_000.0, 6e-7
+    du, sigma, why = pullback(t, rise - dip + ringing, rho_cl, plateau, True)
+    assert why == "spall"
+    # from the plateau's median (100: the ringing's peaks are not the plateau) to the minimum
+    assert du == pytest.approx(30.0, abs=2.0)
+    assert sigma == pytest.approx(rho_cl * du / 2, rel=1e-12)  # rho c_L du / 2
+    flat = pullback(t, rise, rho_cl, plateau, True)  # no rebound: NaN, and why
+    assert math.isnan(flat[0]) and math.isnan(flat[1]) and "rebound" in flat[2]
+    unbroken = pullback(t, rise - dip, rho_cl, plateau, False)  # a rebound but no spall plane
+    assert math.isnan(unbroken[0]) and unbroken[2] == "no broken bonds at a spall plane"
+    piston = pullback(t, rise - dip, rho_cl, 0.0, True)
+    assert math.isnan(piston[0]) and "piston" in piston[2]

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 import lsmstudy
+from lsmstudy.dataset import open_dataset
 
 sys.path.insert(0, str(Path(__file__).parent / "golden"))
 from make_golden import GOLDEN_CASE, GOLDEN_FILE  # noqa: E402
@@ -21,7 +21,7 @@ RTOL = 1e-9
 
 
 def test_the_golden_case_reproduces_its_stored_file():
-    stored = xr.load_dataset(GOLDEN_FILE)
+    stored = open_dataset(GOLDEN_FILE)
     ds = lsmstudy.simulate(GOLDEN_CASE, threads=1)
     diffs = []
     for name in sorted(set(stored.data_vars) | set(ds.data_vars)):

@@ -512,19 +512,33 @@ def bond_virial_xx(slots, weight, s, p, k, rotation):
 
 @nb.njit(**JIT)
 def bond_damping_power(s, p, k):
-    """Power dissipated by the bond dashpots, gamma ((v_j - v_i) . n)^2."""
+    """(P, W): the bond dashpots' dissipated power over the step that has just ended, and the
+    work their present forces have yet to do in the next half-kick (see ``kernels.state``).
+
+    Called after the second half-kick, when p.fx, p.fy hold the total forces F_n. The dashpot
+    force was evaluated on the half-step velocities v' = v - (dt/2) F_n / m, so a bond's force
+    on i is gamma ((v'_j - v'_i) . n) n; velocity Verlet makes it do the work dt (force) . v_n
+    in all, so P = gamma ((v'_j - v'_i) . n)((v_j - v_i) . n) and W is the same with
+    (v_n + v_{n+1/2}) / 2 = v + (dt/4) F_n / m in place of v.
+    """
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
-    x, y, vx, vy = p.x, p.y, p.vx, p.vy
-    width, gamma = k.width, k.gamma
+    x, y, vx, vy, fx, fy, inv_mass = p.x, p.y, p.vx, p.vy, p.fx, p.fy, p.inv_mass
+    width, gamma, h = k.width, k.gamma, 0.5 * k.dt
     n = x.shape[0]
     power = 0.0
+    ahead = 0.0
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
         i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
-        dv = ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / math.sqrt(rx * rx + ry * ry)
-        power += gamma * dv * dv
-    return power
+        l = math.sqrt(rx * rx + ry * ry)
+        dax = inv_mass[j] * fx[j] - inv_mass[i] * fx[i]
+        day = inv_mass[j] * fy[j] - inv_mass[i] * fy[i]
+        dvx, dvy = vx[j] - vx[i], vy[j] - vy[i]
+        force = gamma * ((dvx - h * dax) * rx + (dvy - h * day) * ry) / l
+        power += force * (dvx * rx + dvy * ry) / l
+        ahead += force * ((dvx + 0.5 * h * dax) * rx + (dvy + 0.5 * h * day) * ry) / l
+    return power, h * ahead
 
 
 def bond_forces_reference(bond_i, bond_j, bond_image, phi0, state, x, y, th, k_n, k_s, l0, width):

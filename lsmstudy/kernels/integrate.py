@@ -17,7 +17,7 @@ depend on the buffers' capacity.
 import numba as nb
 import numpy as np
 
-from .bonds import accumulate_bond_forces, bond_damping_power
+from .bonds import accumulate_bond_forces, bond_damping_power, bond_energy
 from .contacts import (
     accumulate_contact_forces,
     build_pairs,
@@ -28,16 +28,27 @@ from .contacts import (
 from .jit import JIT
 from .state import (
     ACC_ABSORBED,
+    ACC_ABSORBED_PENDING,
     ACC_BREAKS,
     ACC_CONTACT,
     ACC_DAMPING,
+    ACC_DAMPING_PENDING,
     ACC_FRACTURE,
     ACC_FRICTION,
     ACC_PISTON,
     ACC_PISTON_FORCE,
+    BOOKED_IS_INPUT,
+    BOOKED_PENDING,
+    GUARD_E0,
+    GUARD_ERROR,
+    GUARD_SCALE,
+    GUARD_STOP,
+    GUARD_TOLERANCE,
+    N_BOOKED,
     N_CAND,
     N_PAIRS,
     N_REBUILDS,
+    N_STEPS,
     NEEDED,
     REBUILD,
     STAGE,
@@ -160,12 +171,31 @@ def boundary_forces(fx, vx, rear_idx, rear_impedance):
 
 
 @nb.njit(**JIT)
-def advance(n_steps, par, s, con, k, bnd, books, rotation, fracture, contacts):
+def rear_dashpot_power(par, bnd, k):
+    """(P, W) of the rear dashpot after the second half-kick, as ``bond_damping_power``: its
+    force -Z v' on the half-step velocity v' = v - h F / m, P = Z v' v, and W the same with
+    v + (h/2) F / m in place of v, times h."""
+    vx, fx, inv_mass = par.vx, par.fx, par.inv_mass
+    h = 0.5 * k.dt
+    power = 0.0
+    ahead = 0.0
+    for q in range(bnd.rear_idx.shape[0]):
+        p = bnd.rear_idx[q]
+        force = k.rear_impedance * (vx[p] - h * inv_mass[p] * fx[p])
+        power += force * vx[p]
+        ahead += force * (vx[p] + 0.5 * h * inv_mass[p] * fx[p])
+    return power, h * ahead
+
+
+@nb.njit(**JIT)
+def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, fracture, contacts):
     """Run up to n_steps steps; returns how many were completed.
 
     Bundles (``kernels.state``): Particles, Slots, Contacts, Constants, Boundary, Books. F must
     hold the forces of the present state on entry (see ``recompute_forces``). It returns early,
-    with counts[NEEDED] > 0, when the pair buffers are too small (see the module docstring).
+    with counts[NEEDED] > 0, when the pair buffers are too small (see the module docstring),
+    and with counts[GUARD_STOP] = 1 when the energy error, checked every ``guard_every``
+    completed steps (0: never), exceeds guard[GUARD_TOLERANCE] or is not finite.
     """
     x, y, th, vx, vy, om, fx, fy, tq, inv_mass = par
     counts = con.counts
@@ -177,6 +207,7 @@ def advance(n_steps, par, s, con, k, bnd, books, rotation, fracture, contacts):
     ft_cap = friction_cap(k.mass, dt)
     n_chunks = chunk_fracture.shape[0]
     done = 0
+    steps = counts[N_STEPS]
     while done < n_steps:
         if counts[STAGE] == STAGE_START:
             kick_drift_clear(
@@ -211,8 +242,6 @@ def advance(n_steps, par, s, con, k, bnd, books, rotation, fracture, contacts):
                     return done
                 acc[ACC_BREAKS] += n_new
                 process_breaks(s, con, par, chunk_breaks)
-        if k.gamma > 0.0:
-            acc[ACC_DAMPING] += dt * bond_damping_power(s, par, k)
         if contacts and counts[N_PAIRS] > 0:
             acc[ACC_CONTACT] = accumulate_contact_forces(con, par, k, ft_cap, rotation)
         else:
@@ -223,20 +252,51 @@ def advance(n_steps, par, s, con, k, bnd, books, rotation, fracture, contacts):
             f_piston -= fx[piston_idx[q]]
         kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
         if k.rear_impedance > 0.0:
-            p_rear = 0.0
-            for q in range(rear_idx.shape[0]):
-                p = rear_idx[q]
-                # the dashpot force (of the half-step velocity) times the full-step velocity
-                p_rear += k.rear_impedance * (vx[p] - h * inv_mass[p] * fx[p]) * vx[p]
+            p_rear, ahead = rear_dashpot_power(par, bnd, k)
             acc[ACC_ABSORBED] += dt * p_rear
+            acc[ACC_ABSORBED_PENDING] = ahead
         if piston_idx.shape[0] > 0:
             acc[ACC_PISTON] += h * k.piston_velocity * (f_piston + acc[ACC_PISTON_FORCE])
             acc[ACC_PISTON_FORCE] = f_piston
         if contacts and k.mu > 0.0 and counts[N_PAIRS] > 0:
             acc[ACC_FRICTION] += dt * friction_power(con, par, k, rotation)
+        if k.gamma > 0.0:
+            p_bonds, ahead = bond_damping_power(s, par, k)
+            acc[ACC_DAMPING] += dt * p_bonds
+            acc[ACC_DAMPING_PENDING] = ahead
         counts[STAGE] = STAGE_START
         done += 1
+        steps += 1
+        counts[N_STEPS] = steps
+        if guard_every > 0 and steps % guard_every == 0:
+            guard[GUARD_ERROR] = energy_error(par, s, con, k, books, guard, rotation)
+            if not guard[GUARD_ERROR] <= guard[GUARD_TOLERANCE]:  # NaN fails too
+                counts[GUARD_STOP] = 1
+                return done
     return done
+
+
+@nb.njit(**JIT)
+def energy_error(par, s, con, k, books, guard, rotation):
+    """|total - initial - input| / max(initial + input): the ledger's error now.
+
+    The total sums the ledger's "state" terms (kinetic; strain of the bonds and of the contacts
+    as of the last force evaluation) and its booked terms, the input its "input" terms, in the
+    ledger's order (``kernels.state``); guard[GUARD_E0] is the initial total and
+    guard[GUARD_SCALE] the running scale, updated here.
+    """
+    acc = books.acc
+    total = kinetic_energy(par, k, rotation)
+    total += bond_energy(s, par, k, rotation) + acc[ACC_CONTACT]
+    work = 0.0
+    for q in range(N_BOOKED):
+        value = acc[q] - acc[BOOKED_PENDING[q]]
+        if BOOKED_IS_INPUT[q]:
+            work += value
+        else:
+            total += value
+    guard[GUARD_SCALE] = max(guard[GUARD_SCALE], guard[GUARD_E0] + work, 1e-300)
+    return abs(total - guard[GUARD_E0] - work) / guard[GUARD_SCALE]
 
 
 @nb.njit(**JIT)
@@ -262,3 +322,13 @@ def recompute_forces(par, s, con, k, bnd, books, rotation, contacts):
     for q in range(bnd.piston_idx.shape[0]):
         f_piston -= fx[bnd.piston_idx[q]]
     acc[ACC_PISTON_FORCE] = f_piston
+    # the dashpots' new forces: only their next half-kick is still to come. Book it and keep
+    # it pending (what the ledger reports does not move), dropping the old forces' pending part
+    if k.gamma > 0.0:
+        _, ahead = bond_damping_power(s, par, k)
+        acc[ACC_DAMPING] += ahead - acc[ACC_DAMPING_PENDING]
+        acc[ACC_DAMPING_PENDING] = ahead
+    if k.rear_impedance > 0.0:
+        _, ahead = rear_dashpot_power(par, bnd, k)
+        acc[ACC_ABSORBED] += ahead - acc[ACC_ABSORBED_PENDING]
+        acc[ACC_ABSORBED_PENDING] = ahead

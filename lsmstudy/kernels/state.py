@@ -83,17 +83,38 @@ LEDGER = (
     ("drive_work", "input", "work done on the sample by the piston"),
 )
 BOOKED = tuple(name for name, kind, _ in LEDGER if kind != "state")
+N_BOOKED = len(BOOKED)
+BOOKED_IS_INPUT = tuple(kind == "input" for _, kind, _ in LEDGER if kind != "state")
 ACC_FRACTURE = BOOKED.index("fracture_energy")
 ACC_FRICTION = BOOKED.index("friction_energy")
 ACC_DAMPING = BOOKED.index("damping_energy")
 ACC_ABSORBED = BOOKED.index("absorbed_energy")
 ACC_PISTON = BOOKED.index("drive_work")
 # registers after the booked terms: bonds broken so far, the contacts' strain energy at the
-# last force evaluation, and the external force on the piston at the last step (trapezoid rule)
+# last force evaluation, the external force on the piston at the last step (trapezoid rule),
+# a register that stays zero, and the "pending" halves of the dashpots' work.
+#
+# A force F_n of velocity Verlet acts in two half-kicks, the second of step n and the first of
+# step n + 1, and does the work dt F_n . v_n in all. The loop books that whole work when F_n is
+# evaluated, and keeps in a pending register the part of it that the next half-kick has yet to
+# do, h F_n . (v_n + v_{n+1/2}) / 2 with v_{n+1/2} = v_n + h F_n / m (known then). A term's
+# value at a sample is its booked work minus its pending part, which is exactly the work done
+# up to that moment: the budget then closes to the scheme's own second-order error, where
+# booking the whole work left a first-order error at both ends of a run.
 ACC_BREAKS = len(BOOKED)
 ACC_CONTACT = ACC_BREAKS + 1
 ACC_PISTON_FORCE = ACC_BREAKS + 2
-N_ACC = ACC_BREAKS + 3
+ACC_NONE = ACC_BREAKS + 3
+ACC_DAMPING_PENDING = ACC_BREAKS + 4
+ACC_ABSORBED_PENDING = ACC_BREAKS + 5
+N_ACC = ACC_BREAKS + 6
+#: the pending register of each booked term (ACC_NONE: none)
+BOOKED_PENDING = tuple(
+    {"damping_energy": ACC_DAMPING_PENDING, "absorbed_energy": ACC_ABSORBED_PENDING}.get(
+        name, ACC_NONE
+    )
+    for name in BOOKED
+)
 
 # -- the counters of Contacts.counts ------------------------------------------------------
 N_CAND = 0  # candidates in use
@@ -102,7 +123,16 @@ N_REBUILDS = 2  # pair-list rebuilds so far
 REBUILD = 3  # 1: rebuild the list at the next step (a fresh state)
 STAGE = 4  # where an interrupted step resumes (the STAGE_ values below)
 NEEDED = 5  # > 0: the loop stopped because the pair buffers need this capacity
-N_COUNTS = 6
+GUARD_STOP = 6  # 1: the loop stopped because the energy guard failed
+N_STEPS = 7  # steps completed since the start of the run
+N_COUNTS = 8
+
+# -- the energy guard's array (float64) ---------------------------------------------------
+GUARD_E0 = 0  # the initial total of the ledger
+GUARD_SCALE = 1  # max(initial total + input so far), the error's denominator
+GUARD_TOLERANCE = 2  # the largest error accepted
+GUARD_ERROR = 3  # the error at the last check
+N_GUARD = 4
 
 # the stages of one step at which an overflow can stop it and from which it resumes
 STAGE_START = 0  # before the first half-kick and drift
