@@ -3,7 +3,7 @@
 Prints particle-steps per second of the time loop (200 steps after a warm-up, median of 5) on
 1 and on 2 threads, with rotation off (what ``rotation = "auto"`` picks for this y-uniform
 elastic scene) and on (the full rotational model, for comparison with LAMMPS bpm/rotational),
-and, rotation off, what the energy guard inside the loop costs (a run checks it every 32 steps).
+and, rotation off, what the energy guard inside the loop costs (a run checks it every 256 steps).
 
     python benchmarks/kernel.py [--rows 400] [--cols 400] [--steps 200] [--repeats 5]
 """
@@ -90,8 +90,10 @@ def main() -> None:
             guard_on(guarded)
             g1 = measure(guarded, args.steps, args.repeats, 1)
             g2 = measure(guarded, args.steps, args.repeats, 2)
+            from lsmstudy.simulation import GUARD_EVERY
+
             print(
-                f"  with the energy guard every 32 steps: 1 thread {g1 / 1e6:.1f} M "
+                f"  with the energy guard every {GUARD_EVERY} steps: 1 thread {g1 / 1e6:.1f} M "
                 f"({100 * (one / g1 - 1):+.1f} %), 2 threads {g2 / 1e6:.1f} M "
                 f"({100 * (two / g2 - 1):+.1f} %)"
             )

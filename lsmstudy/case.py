@@ -249,7 +249,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
             0.01,
             "float",
             "1",
-            "validity guard: largest energy error accepted (checked every 32 steps)",
+            "validity guard: largest energy error accepted (checked at every output sample and "
+            "every 256 steps)",
             low=0,
             low_open=True,
         ),

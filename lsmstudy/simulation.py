@@ -23,6 +23,7 @@ from .kernels.state import (
     BOOKED_PENDING,
     GUARD_E0,
     GUARD_ERROR,
+    GUARD_MAX,
     GUARD_SCALE,
     GUARD_STOP,
     GUARD_TOLERANCE,
@@ -54,8 +55,10 @@ class ModelValidityError(RuntimeError):
 
 
 _COMPILE_TIME: list[float] = []
-# steps between the energy checks inside the compiled loop (about 1 % of a step's cost each)
-GUARD_EVERY = 32
+# steps between the energy checks inside the compiled loop. An energy pass costs about three
+# steps (every bond's exact geometry): every 256 steps it costs about 1 % of a run
+# (benchmarks/kernel.py); the samples (every output interval) are checked as well
+GUARD_EVERY = 256
 
 
 def _spall_plane(state) -> bool:
@@ -423,7 +426,8 @@ class Simulation:
                 "n_contact_rebuilds": self.n_rebuilds,
                 "pullback_velocity": du,
                 "spall_strength": sigma,
-                "max_energy_error": float(np.max(data["energy_error"])),
+                # the samples' and the checks inside the loop's
+                "max_energy_error": max(float(np.max(data["energy_error"])), self.guard[GUARD_MAX]),
                 "settled": np.int8(settled),
                 "final_damage_rate": rate,
             }

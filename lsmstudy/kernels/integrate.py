@@ -17,7 +17,7 @@ depend on the buffers' capacity.
 import numba as nb
 import numpy as np
 
-from .bonds import accumulate_bond_forces, bond_damping_power, bond_energy
+from .bonds import accumulate_bond_forces, bond_damping_power, slot_geometry
 from .contacts import (
     accumulate_contact_forces,
     build_pairs,
@@ -41,6 +41,7 @@ from .state import (
     BOOKED_PENDING,
     GUARD_E0,
     GUARD_ERROR,
+    GUARD_MAX,
     GUARD_SCALE,
     GUARD_STOP,
     GUARD_TOLERANCE,
@@ -276,18 +277,57 @@ def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, f
     return done
 
 
+@nb.njit(parallel=True, **JIT)
+def state_energy(par, s, k, rotation):
+    """Kinetic energy plus the intact bonds' strain energy, summed chunk by chunk of rows.
+
+    The chunks are the bond kernel's (bounds from the geometry alone) and their partial sums
+    are added in chunk order, so the result is the same to the bit on any thread count; the
+    chunks run in parallel. A chunk holds its rows' particles and the slots they own.
+    """
+    x, y, th, vx, vy, om = par.x, par.y, par.theta, par.vx, par.vy, par.omega
+    bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
+    k_n, k_s, l0, width, mass, inertia = k.k_n, k.k_s, k.l0, k.width, k.mass, k.inertia
+    chunk_rows, n_cols = s.chunk_rows, s.n_cols
+    n = x.shape[0]
+    n_chunks = chunk_rows.shape[0] - 1
+    part = np.zeros(n_chunks)
+    for c in nb.prange(n_chunks):
+        lo, hi = chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols
+        e_kin = 0.0
+        e_rot = 0.0
+        u = 0.0
+        for i in range(lo, hi):
+            e_kin += vx[i] * vx[i] + vy[i] * vy[i]
+            if rotation:
+                e_rot += om[i] * om[i]
+            for q in range(3):
+                b = q * n + i
+                if state[b] != 1:
+                    continue
+                _, _, _, dn, ds = slot_geometry(
+                    b, n, bond_j, bond_image, x, y, th, width, l0, rotation
+                )
+                u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
+        part[c] = 0.5 * mass * e_kin + 0.5 * inertia * e_rot + u
+    total = 0.0
+    for c in range(n_chunks):
+        total += part[c]
+    return total
+
+
 @nb.njit(**JIT)
 def energy_error(par, s, con, k, books, guard, rotation):
     """|total - initial - input| / max(initial + input): the ledger's error now.
 
-    The total sums the ledger's "state" terms (kinetic; strain of the bonds and of the contacts
-    as of the last force evaluation) and its booked terms, the input its "input" terms, in the
-    ledger's order (``kernels.state``); guard[GUARD_E0] is the initial total and
-    guard[GUARD_SCALE] the running scale, updated here.
+    The total sums the ledger's "state" terms (kinetic, and the strain of the bonds and of the
+    contacts as of the last force evaluation: ``state_energy``) and its booked terms, the input
+    its "input" terms (``kernels.state``); guard[GUARD_E0] is the initial total and
+    guard[GUARD_SCALE] the running scale, both updated here, and guard[GUARD_MAX] the largest
+    error seen.
     """
     acc = books.acc
-    total = kinetic_energy(par, k, rotation)
-    total += bond_energy(s, par, k, rotation) + acc[ACC_CONTACT]
+    total = state_energy(par, s, k, rotation) + acc[ACC_CONTACT]
     work = 0.0
     for q in range(N_BOOKED):
         value = acc[q] - acc[BOOKED_PENDING[q]]
@@ -296,7 +336,9 @@ def energy_error(par, s, con, k, books, guard, rotation):
         else:
             total += value
     guard[GUARD_SCALE] = max(guard[GUARD_SCALE], guard[GUARD_E0] + work, 1e-300)
-    return abs(total - guard[GUARD_E0] - work) / guard[GUARD_SCALE]
+    err = abs(total - guard[GUARD_E0] - work) / guard[GUARD_SCALE]
+    guard[GUARD_MAX] = max(guard[GUARD_MAX], err)
+    return err
 
 
 @nb.njit(**JIT)

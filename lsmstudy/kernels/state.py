@@ -132,7 +132,8 @@ GUARD_E0 = 0  # the initial total of the ledger
 GUARD_SCALE = 1  # max(initial total + input so far), the error's denominator
 GUARD_TOLERANCE = 2  # the largest error accepted
 GUARD_ERROR = 3  # the error at the last check
-N_GUARD = 4
+GUARD_MAX = 4  # the largest error the checks inside the loop have seen
+N_GUARD = 5
 
 # the stages of one step at which an overflow can stop it and from which it resumes
 STAGE_START = 0  # before the first half-kick and drift
