@@ -95,7 +95,18 @@ def warm_up() -> float:
         "numerics": {"end_time": 2e-9, "damping_ratio": 0.1, "rotation": True},
         "outputs": {"n_probes": 1},
     }
-    Simulation(build_scene(resolve_case(tiny))).run()
+    sim = Simulation(build_scene(resolve_case(tiny)))
+    sim.run()
+    # the energy guard's kernel, which a run this short never reaches (every GUARD_EVERY steps)
+    _kernels()[2].energy_error(
+        sim.particles,
+        sim.slots,
+        sim.contacts,
+        sim.constants,
+        sim.books,
+        sim.guard,
+        sim.scene.rotation,
+    )
     _COMPILE_TIME.append(_time.perf_counter() - t0)
     from .numba_cache import mark_warm
 
