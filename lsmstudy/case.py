@@ -441,12 +441,3 @@ def _check_consistency(c: dict[str, Any]) -> None:
     g = c["grains"]
     if 0 < g["size"] < 2 * d:
         raise CaseError("grains.size", f"{g['size']:g} m is under 2 particle diameters")
-    n_probes = c["outputs"]["n_probes"]
-    if n_probes > 0 and s["length"] / (n_probes + 1) < 2 * d * (1 - 1e-9):
-        fit = max(0, math.floor(s["length"] / (2 * d) * (1 + 1e-9)) - 1)
-        raise CaseError(
-            "outputs.n_probes",
-            f"{n_probes} probe planes would stand {s['length'] / (n_probes + 1):g} m apart, "
-            f"closer than their slabs' width 2 d = {2 * d:g} m, so the slabs would overlap; "
-            f"at most {fit} fit in a {s['length']:g} m sample",
-        )

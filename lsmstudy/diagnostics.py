@@ -68,10 +68,13 @@ def pullback(
     The plateau level u0 is the median of the record over the middle of the plateau (from 20 to
     70 % of ``plateau_duration`` = 2 L_f / c_L after the arrival, where the record first reaches
     half its maximum): the median, not the maximum, so that the lattice's ringing overshoot is
-    not taken for the peak. After the plateau the record is followed to the first local minimum
-    that a rebound ends: a rise above the running minimum by a quarter of the drop (and at
-    least 5 % of u0). du = u0 - that minimum. It counts only where there is such a rebound and
-    ``spall_plane`` (broken bonds at a spall plane); otherwise du is NaN and ``why`` says why.
+    not taken for the peak. The ringing's amplitude a is half the 5-95 % range of the record
+    there, and delta = max(0.05 u0, 2 a) is the least change that is not ringing. After the
+    plateau, the pullback starts where the record first falls below u0 - delta, and ends at the
+    first local minimum that a rebound ends: a rise above the running minimum by a quarter of
+    the drop, and by at least delta. du = u0 - that minimum. It counts only where there is such
+    a rebound and ``spall_plane`` (broken bonds at a spall plane); otherwise du is NaN and
+    ``why`` says why.
     """
     nan = float("nan")
     if plateau_duration <= 0:
@@ -84,16 +87,18 @@ def pullback(
     if np.count_nonzero(mid) < 3:
         return nan, nan, "no plateau: the record is too short or too coarse"
     u0 = float(np.median(fsv[mid]))
-    after = np.flatnonzero(time > t_a + 0.7 * plateau_duration)
-    if after.size < 3:
-        return nan, nan, "no release: the record ends on the plateau"
+    lo5, hi95 = np.percentile(fsv[mid], [5.0, 95.0])
+    delta = max(0.05 * u0, float(hi95 - lo5))
+    after = np.flatnonzero((time > t_a + 0.7 * plateau_duration) & (fsv < u0 - delta))
+    if after.size == 0:
+        return nan, nan, "no pullback beyond the plateau's ringing in the free-surface record"
     low = np.inf
     rebound = False
-    for i in after:
+    for i in range(int(after[0]), fsv.size):
         v = float(fsv[i])
         if v < low:
             low = v
-        elif u0 - low >= 0.05 * u0 and v > low + max(0.25 * (u0 - low), 0.05 * u0):
+        elif v > low + max(0.25 * (u0 - low), delta):
             rebound = True
             break
     if not rebound:
@@ -104,8 +109,27 @@ def pullback(
     return du, rho_cl * du / 2.0, "spall"
 
 
+def spall_plane(state: EndState) -> bool:
+    """Broken bonds at a spall plane: the rear piece has come off behind the damaged region (a
+    through-crack), or a slab behind it, not the first, holds a local peak of damage of at
+    least SPALL_DAMAGE."""
+    if math.isfinite(state.rear_crack_depth) and state.rear_crack_depth > state.damaged_depth:
+        return True
+    prof = np.nan_to_num(state.profile, nan=0.0)
+    behind = 0.5 * (state.edges[:-1] + state.edges[1:]) > state.damaged_depth
+    for q in np.flatnonzero(behind):
+        if q == 0:
+            continue
+        hi = prof[q + 1] if q + 1 < prof.size else 0.0
+        if prof[q] >= SPALL_DAMAGE and prof[q] > prof[q - 1] and prof[q] >= hi:
+            return True
+    return False
+
+
 # -- damage, pieces, voids and shielding at the end of a run (MODEL.md section 8) ----------
-WHOLE = 0.9  # a row is whole when one piece holds this share of its present particles
+WHOLE = 0.9  # a row is whole when one piece holds this share of its particles in substantial
+# pieces, those of at least SUBSTANTIAL_ROWS rows' worth of particles (loose fragments are not)
+SUBSTANTIAL_ROWS = 2
 SPALL_DAMAGE = 0.02  # broken share of a slab behind the damaged zone that marks a spall plane
 
 
@@ -240,16 +264,18 @@ class VoidRims:
         self.width = lat.width
 
 
-def void_states(sim, rims: VoidRims, held: np.ndarray, collapse_ratio: float):
+def void_states(sim, rims: VoidRims, piece_size: np.ndarray, collapse_ratio: float):
     """(state [n_voids] int8, area ratio [n_voids]) of every void now.
 
-    A rim particle is *held* when it belongs to a substantial piece of the target (``held``),
-    so that loose rim fragments and a free-flying sample's drift do not move the measure. The
-    area ratio is that of the polygon of the held rim particles, now against at rest. A void
-    is *collapsed* when that ratio is below ``collapse_ratio``, or when its rim is destroyed
-    (fewer than three rim particles held, or they span less than a quarter of the rim's rest
-    area: the void has been crushed into rubble; its ratio is then the whole rim's polygon's);
-    *cracked* when it is neither but a bond of its rim has broken; *intact* otherwise.
+    A rim particle is *held* when its piece of the target (``piece_size``, per particle) holds
+    at least twice as many particles as the void's rim, so that loose rim fragments and a
+    free-flying sample's drift do not move the measure, whatever the sample's width. The area
+    ratio is that of the polygon of the held rim particles, now against at rest. A void is
+    *collapsed* when that ratio is below ``collapse_ratio``; where its rim is destroyed (fewer
+    than three rim particles held, or they span less than a quarter of the rim's rest area),
+    the whole rim's polygon decides: shrunk (ratio below 1), the void was crushed into rubble
+    and is collapsed; opened, it is cracked. Otherwise it is *cracked* when a bond of its rim
+    has broken, and *intact* when none has.
     """
     n_voids = rims.rim_start.size - 1
     state = np.zeros(n_voids, np.int8)
@@ -257,7 +283,7 @@ def void_states(sim, rims: VoidRims, held: np.ndarray, collapse_ratio: float):
     broken = sim.state != 1
     for v in range(n_voids):
         idx = rims.rim[rims.rim_start[v] : rims.rim_start[v + 1]]
-        keep = idx[held[idx]]
+        keep = idx[piece_size[idx] >= 2 * idx.size]
         one = np.array([0, keep.size])
         a0 = polygon_areas(rims.x0, rims.y0, keep, one, rims.width)[0] if keep.size >= 3 else 0
         destroyed = not (keep.size >= 3 and a0 >= 0.25 * rims.area0[v])
@@ -268,7 +294,7 @@ def void_states(sim, rims: VoidRims, held: np.ndarray, collapse_ratio: float):
             r = polygon_areas(sim.x, sim.y, idx, full, rims.width)[0] / rims.area0[v]
         ratio[v] = r
         rim_bonds = rims.bonds[rims.bond_start[v] : rims.bond_start[v + 1]]
-        if destroyed or r < collapse_ratio:
+        if r < collapse_ratio or (destroyed and r < 1.0):
             state[v] = COLLAPSED
         elif np.any(broken[rim_bonds]):
             state[v] = CRACKED
@@ -324,8 +350,13 @@ def assess(sim, rims: VoidRims | None = None) -> EndState:
     # pieces of the target, and which one holds each row
     label = piece_labels(lat.bond_j, sim.state, sc.is_target)
     members = np.flatnonzero(sc.is_target)
-    rows = lat.row[members].astype(np.int64)
-    dominant, share = row_pieces(label[members], rows, n_rows)
+    lab = label[members]
+    size = np.bincount(lab, minlength=lat.n_particles)[lab]
+    # loose fragments (pieces of fewer than two rows' worth of particles) sever nothing: a row
+    # is judged by its particles in substantial pieces; a row with none is rubble
+    big = size >= SUBSTANTIAL_ROWS * lat.n_cols
+    dominant, share = row_pieces(lab[big], lat.row[members[big]].astype(np.int64), n_rows)
+    has_members = np.bincount(lat.row[members].astype(np.int64), minlength=n_rows) > 0
     whole = share >= WHOLE
     rear = dominant[n_rows - 1]
     in_rear = whole & (dominant == rear)
@@ -333,25 +364,23 @@ def assess(sim, rims: VoidRims | None = None) -> EndState:
     severed = np.zeros(n_slabs, bool)
     in_rear_slab = np.ones(n_slabs, bool)
     for q in range(n_slabs):
-        r = slab == q
+        r = (slab == q) & has_members
         pieces = np.unique(dominant[r & whole])
-        severed[q] = bool(np.any(~whole[r] & (share[r] > 0)) or pieces.size > 1)
-        in_rear_slab[q] = bool(np.all(in_rear[r] | (share[r] == 0)))
+        severed[q] = bool(np.any(~whole[r]) or pieces.size > 1)
+        in_rear_slab[q] = bool(np.all(in_rear[r]))
     with np.errstate(invalid="ignore"):
         heavy = np.nan_to_num(profile, nan=0.0) >= sc.severe_damage
     severe = heavy | severed
     sound = ~severe & in_rear_slab
     severe_fracture = bool(np.any(severe) or not np.all(in_rear_slab))
     damaged, shielded = contiguous_depths(severe, sound, edges)
-    not_rear = np.flatnonzero(~in_rear & (share > 0))
+    not_rear = np.flatnonzero(~in_rear & has_members)
     rear_crack = float((not_rear.max() + 0.5) * h) if not_rear.size else math.nan
     n_pieces = int(np.unique(dominant[whole]).size)
     if rims is not None:
-        # substantial pieces: at least two rows' worth of particles (not loose fragments)
-        lab = label[members]
-        big = np.zeros(lat.n_particles, bool)
-        big[members] = np.bincount(lab, minlength=lat.n_particles)[lab] >= 2 * lat.n_cols
-        vs, ratio = void_states(sim, rims, big, sc.collapse_ratio)
+        piece_size = np.zeros(lat.n_particles, np.int64)
+        piece_size[members] = size
+        vs, ratio = void_states(sim, rims, piece_size, sc.collapse_ratio)
     else:
         vs, ratio = np.zeros(0, np.int8), np.zeros(0)
     return EndState(

@@ -249,6 +249,18 @@ def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length:
     )
 
 
+def check_probes(n_probes: int, length: float, d: float) -> None:
+    """Refuse probe planes whose 2 d slabs would overlap on the built sample (length m)."""
+    if n_probes > 0 and length / (n_probes + 1) < 2 * d:
+        fit = max(0, math.floor(length / (2 * d)) - 1)
+        raise CaseError(
+            "outputs.n_probes",
+            f"{n_probes} probe planes would stand {length / (n_probes + 1):.4g} m apart, "
+            f"closer than their slabs' width 2 d = {2 * d:g} m, so the slabs would overlap; "
+            f"at most {fit} fit in the {length:.4g} m sample as built",
+        )
+
+
 def describe(case: dict, check_voids: bool = True) -> dict:
     """Size and cost of a resolved case without building it: sites, particles, steps.
 
@@ -259,6 +271,7 @@ def describe(case: dict, check_voids: bool = True) -> dict:
     h = ROW_SPACING * spr.d
     rotation, contacts = switches(case)
     times = clock(case, spr, rotation, (n_rows - 1) * h, n_flyer * h)
+    check_probes(case["outputs"]["n_probes"], (n_rows - 1) * h, spr.d)
     n_sites = (n_rows + n_flyer) * n_cols
     removed = 0
     v = case["voids"]
@@ -301,6 +314,7 @@ def build_scene(case: dict) -> Scene:
         v0[piston_idx, 0] = drv["velocity"]
         inv_mass[piston_idx] = 0.0
     rear_idx = np.flatnonzero(lat.row == n_rows - 1)
+    check_probes(case["outputs"]["n_probes"], (n_rows - 1) * h, d)
     micro = build_microstructure(case, n_rows, n_cols, d, n_flyer * n_cols, lat)
     if micro.voids is not None:
         # no bond reaches into a void

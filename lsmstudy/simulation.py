@@ -28,6 +28,7 @@ from .kernels.state import (
     GUARD_STOP,
     GUARD_TOLERANCE,
     N_ACC,
+    N_CAND,
     N_COUNTS,
     N_GUARD,
     N_PAIRS,
@@ -59,23 +60,6 @@ _COMPILE_TIME: list[float] = []
 # steps (every bond's exact geometry): every 256 steps it costs about 1 % of a run
 # (benchmarks/kernel.py); the samples (every output interval) are checked as well
 GUARD_EVERY = 256
-
-
-def _spall_plane(state) -> bool:
-    """Broken bonds at a spall plane: the rear piece has come off (a through-crack behind the
-    damaged region), or a slab behind the damaged region holds a local peak of damage."""
-    from .diagnostics import SPALL_DAMAGE
-
-    if math.isfinite(state.rear_crack_depth) and state.rear_crack_depth > state.damaged_depth:
-        return True
-    prof = np.nan_to_num(state.profile, nan=0.0)
-    behind = 0.5 * (state.edges[:-1] + state.edges[1:]) > state.damaged_depth
-    for q in np.flatnonzero(behind):
-        lo = prof[q - 1] if q > 0 else 0.0
-        hi = prof[q + 1] if q + 1 < prof.size else 0.0
-        if prof[q] >= SPALL_DAMAGE and prof[q] > lo and prof[q] >= hi:
-            return True
-    return False
 
 
 def _kernels():
@@ -163,7 +147,7 @@ class Simulation:
         first = np.flatnonzero(is_cand)
         cand[: first.size] = first
         counts = z(N_COUNTS, np.int64)
-        counts[0] = first.size
+        counts[N_CAND] = first.size
         counts[REBUILD] = 1
         cap = 4 * first.size + 64
         self.contacts = Contacts(
@@ -354,7 +338,7 @@ class Simulation:
         is the same (``EndState.same_as``) as one window before. An auto end stops at the
         first such check after the free-surface record is complete, or at the cap.
         """
-        from .diagnostics import VoidRims, assess, end_state, pullback
+        from .diagnostics import VoidRims, assess, end_state, pullback, spall_plane
         from .recorder import Recorder
 
         sc = self.scene
@@ -415,7 +399,7 @@ class Simulation:
             data["free_surface_velocity"],
             sc.material.density * sc.springs.c_l,
             2 * sc.flyer_length / sc.springs.c_l,
-            _spall_plane(final),
+            spall_plane(final),
         )
         wall = _time.perf_counter() - t_start
         n_present = int(np.count_nonzero(sc.present))

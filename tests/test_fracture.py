@@ -133,7 +133,10 @@ def scene_of(**sections):
     from lsmstudy.case import resolve_case
     from lsmstudy.scene import build_scene
 
-    case = {"sample": {"length": 0.2e-3, "width": 0.1e-3, "particle_diameter": D}}
+    case = {
+        "sample": {"length": 0.2e-3, "width": 0.1e-3, "particle_diameter": D},
+        "outputs": {"n_probes": 3},  # the default 9 would overlap in 0.2 mm (refused)
+    }
     case.update(sections)
     return build_scene(resolve_case(case))
 
@@ -165,11 +168,15 @@ def test_pullback_and_spall_strength_from_the_free_surface_record():
     rho_cl, plateau = 3900 * 10_000.0, 6e-7
     du, sigma, why = pullback(t, rise - dip + ringing, rho_cl, plateau, True)
     assert why == "spall"
-    # from the plateau's median (100: the ringing's peaks are not the plateau) to the minimum
-    assert du == pytest.approx(30.0, abs=2.0)
+    # from the plateau's median (100: the ringing's peaks are not the plateau) to the lowest
+    # point before the rebound: the dip plus the ringing's trough there
+    assert du == pytest.approx(30.0 + 8.0, abs=1.0)
+    # ringing alone, however long it goes on, is no pullback
+    ring = pullback(t, rise + ringing, rho_cl, plateau, True)
+    assert math.isnan(ring[0]) and "ringing" in ring[2]
     assert sigma == pytest.approx(rho_cl * du / 2, rel=1e-12)  # rho c_L du / 2
     flat = pullback(t, rise, rho_cl, plateau, True)  # no rebound: NaN, and why
-    assert math.isnan(flat[0]) and math.isnan(flat[1]) and "rebound" in flat[2]
+    assert math.isnan(flat[0]) and math.isnan(flat[1]) and "no pullback" in flat[2]
     unbroken = pullback(t, rise - dip, rho_cl, plateau, False)  # a rebound but no spall plane
     assert math.isnan(unbroken[0]) and unbroken[2] == "no broken bonds at a spall plane"
     piston = pullback(t, rise - dip, rho_cl, 0.0, True)

@@ -18,6 +18,7 @@ from make_golden import GOLDEN_CASE, GOLDEN_FILE  # noqa: E402
 # what depends on the machine and its load, not on the model
 NOT_COMPARED = {"wall_time", "loop_time", "compile_time", "particle_steps_per_second"}
 RTOL = 1e-9
+ENDS = {"end_reason", "end_time", "spall", "rotation", "contacts", "output_interval"}
 
 
 def test_the_golden_case_reproduces_its_stored_file():
@@ -41,4 +42,14 @@ def test_the_golden_case_reproduces_its_stored_file():
             worst = float(np.nanmax(np.abs(a - b)))
             n_bad = np.count_nonzero(~ok)
             diffs.append(f"{name}: {n_bad} of {a.size} values differ (max {worst:.3g})")
+    # what the run used and how it ended: the resolved case, the used.* values, the end
+    for key in sorted(k for k in stored.attrs if k.startswith(("used.", "case")) or k in ENDS):
+        a, b = ds.attrs.get(key), stored.attrs[key]
+        same = (
+            np.isclose(a, b, rtol=RTOL)
+            if isinstance(b, float | np.floating) and isinstance(a, float | np.floating)
+            else a == b
+        )
+        if not same:
+            diffs.append(f"attribute {key}: {a!r} against stored {b!r}")
     assert not diffs, "results moved against tests/golden/porous_case.nc:\n" + "\n".join(diffs)

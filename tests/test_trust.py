@@ -62,10 +62,10 @@ def test_overrides_that_cannot_matter_are_accepted():
 
 
 def test_probe_slabs_that_would_overlap_are_refused():
-    # 0.3 mm holds planes 2 d apart for at most 14 probes
-    resolve_case(small(outputs={"n_probes": 14}))
+    # the 0.3 mm sample is built 0.303 mm long (35 row spacings): planes 2 d apart fit 14
+    build_scene(resolve_case(small(outputs={"n_probes": 14})))
     with pytest.raises(CaseError, match=r"outputs\.n_probes: 15 probe planes .* at most 14 fit"):
-        resolve_case(small(outputs={"n_probes": 15}))
+        build_scene(resolve_case(small(outputs={"n_probes": 15})))
 
 
 # -- the clock and the books ----------------------------------------------------------------
@@ -179,8 +179,14 @@ def test_auto_ends_on_a_settled_state_that_a_run_three_times_longer_keeps(porosi
         a, b = float(auto[name]), float(long[name])
         assert (math.isnan(a) and math.isnan(b)) or abs(a - b) <= slab, name
     if porosity > 0:
-        for name in ("near_collapsed_fraction", "far_collapsed_fraction"):
-            assert float(long[name]) == pytest.approx(float(auto[name]), abs=0.1), name
+        near = auto.void_depth.values < 0.2e-3
+        for name, n in (
+            ("near_collapsed_fraction", near.sum()),
+            ("far_collapsed_fraction", (~near).sum()),
+        ):
+            # within 0.1, or one void of the eight or so that a half of this small sample holds
+            tolerance = max(0.1, 1.0 / n) + 1e-12
+            assert float(long[name]) == pytest.approx(float(auto[name]), abs=tolerance), name
 
 
 # -- spall ----------------------------------------------------------------------------------
