@@ -74,8 +74,9 @@ def test_porous_samples_shield_their_far_half(runs):
     # destroyed throughout. A 0.1 mm flyer's pulse dies out in the porous sample; at porosity
     # 0.2 half the far voids still end collapsed (0.50 over seeds 1-3), at 0.3 a third (0.36).
     # shielded_depth, which a spall plane ends, is cut short here by a thin scab that the
-    # reflected wave spalls off the rear (docs/model.md), so the far half's shielding is
-    # measured by its damage (0.05 against the dense sample's 0.47).
+    # reflected wave spalls off the rear (docs/model.md): 0.07 to 0.17 mm, against the dense
+    # sample's 0.013, so the far half's shielding is measured by its damage too (0.05 against
+    # the dense sample's 0.47).
     dense, porous = runs
     near = np.mean([collapsed_fraction(ds, 0, LENGTH / 4) for ds in porous])
     far = np.mean([collapsed_fraction(ds, LENGTH / 2, LENGTH) for ds in porous])
@@ -83,7 +84,9 @@ def test_porous_samples_shield_their_far_half(runs):
     assert far < 0.5  # ...the far half keeps most of its voids...
     rear = np.mean([rear_quarter_damage(ds) for ds in porous])
     dense_rear = rear_quarter_damage(dense)  # 0.47: 2/3 but for the two slabs by the surface
-    assert rear < 0.25 * dense_rear and dense_rear > 0.4  # ...and is not severely damaged
+    assert rear < 0.25 * dense_rear and dense_rear > 0.4  # ...and is not severely damaged,
+    shielded = np.mean([float(ds.shielded_depth) for ds in porous])  # 0.10 mm against 0.013
+    assert shielded > 3 * float(dense.shielded_depth)  # and shields more depth than the dense
     for ds in porous:
         assert ds.attrs["end_reason"] == "settled" and int(ds.settled) == 1
         prof = ds.damage_profile.values  # the profile falls from the face to the rear
