@@ -11,7 +11,7 @@ from lsmstudy.case import CaseError, resolve_case
 from lsmstudy.lattice import triangular_lattice
 from lsmstudy.scene import TimeStepError, build_scene
 from lsmstudy.simulation import Simulation
-from lsmstudy.stability import max_time_step_factor
+from lsmstudy.stability import max_time_step_factor, spectral_radius
 
 
 def elastic_flyer(**numerics):
@@ -223,6 +223,10 @@ def test_the_damped_stability_limit_is_exact_for_the_lattice(zeta):
     c_max = max_time_step_factor(ALUMINA_SPRINGS, True, zeta)
     assert c_max == pytest.approx(expected, abs=5e-4)
     assert c_max < 0.99 * 0.866 * 2 * (math.sqrt(1 + zeta**2) - zeta) / 2
+    # the linear analysis itself: radius 1 (the zone's undamped acoustic modes) at 0.99 of the
+    # limit, above 1 at 1.01
+    assert spectral_radius(ALUMINA_SPRINGS, 0.99 * c_max, True, zeta) <= 1 + 1e-6
+    assert spectral_radius(ALUMINA_SPRINGS, 1.01 * c_max, True, zeta) > 1.01
     assert thermal_energy_growth(0.99, zeta) < 2.0  # bounded just below the limit
     assert thermal_energy_growth(1.01, zeta) > 1e3  # growing just above it
 
