@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from .diagnostics import free_surface_velocity, make_probes, probe_velocity
-from .kernels.state import LEDGER
+from .kernels.state import GUARD_E0, GUARD_SCALE, LEDGER
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
 SERIES = ("free_surface_velocity", *ENERGY_TERMS, "energy_error", "damage_fraction")
@@ -40,13 +40,16 @@ class Recorder:
         self.columns: dict[str, list[float]] = {k: [] for k in SERIES}
         self.probe_velocity: list[np.ndarray] = []
         self.probe_stress: list[np.ndarray] = []
-        self.e0: float | None = None
-        self.e_scale = 0.0
 
     def sample(self, sim) -> float:
-        """Record the present state; returns its energy error."""
+        """Record the present state; returns its energy error.
+
+        The initial total and the error's running scale live in the simulation's guard array,
+        which the checks inside the compiled loop update too: one state for both."""
         en = sim.energies()
-        err, self.e0, self.e_scale = energy_error(en, self.e0, self.e_scale)
+        guard = sim.guard
+        e0 = guard[GUARD_E0] if self.time else None
+        err, guard[GUARD_E0], guard[GUARD_SCALE] = energy_error(en, e0, guard[GUARD_SCALE])
         cols = self.columns
         self.time.append(sim.time)
         cols["free_surface_velocity"].append(free_surface_velocity(sim.vx, sim.scene.rear_idx))

@@ -21,10 +21,8 @@ from .kernels.state import (
     ACC_CONTACT,
     BOOKED,
     BOOKED_PENDING,
-    GUARD_E0,
     GUARD_ERROR,
     GUARD_MAX,
-    GUARD_SCALE,
     GUARD_STOP,
     GUARD_TOLERANCE,
     N_ACC,
@@ -360,9 +358,7 @@ class Simulation:
         end_reason = "end_time"
         with _numba_threads(self.threads):
             self.recompute_forces()
-            self._sample(recorder, tolerance)
-            self.guard[GUARD_E0] = recorder.e0
-            self.guard[GUARD_SCALE] = recorder.e_scale
+            self._sample(recorder, tolerance)  # sets the guard's initial total and scale
             self.guard_every = GUARD_EVERY
             checks.append((0, assess(self, rims)))
             while self.step < n_max:
@@ -431,9 +427,7 @@ class Simulation:
         return {"data": data, "coords": coords, "notes": notes}
 
     def _sample(self, recorder, tolerance: float) -> None:
-        err = recorder.sample(self)
-        self.guard[GUARD_SCALE] = recorder.e_scale
-        self.check_validity(err, tolerance)
+        self.check_validity(recorder.sample(self), tolerance)
 
     @staticmethod
     def _reference(checks: list, window: int):
