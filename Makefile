@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-fast lint bench clean keys
+.PHONY: venv demo test test-fast lint bench clean keys figures figures-quick
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,14 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/kernel.py
 	$(BIN)/python benchmarks/memory.py
 	$(BIN)/python benchmarks/compile.py
+
+# the paper's figures (docs/figures.md): studies/paper/*.toml run into results/paper/ (resumable),
+# then drawn by lsmstudy.figures; figures-quick draws small versions of every figure (< 3 min)
+figures: $(STAMP)
+	$(BIN)/python -m lsmstudy.figures all
+
+figures-quick: $(STAMP)
+	$(BIN)/python -m lsmstudy.figures all --quick
 
 clean:
 	rm -rf $(VENV) results studies/results .pytest_cache
