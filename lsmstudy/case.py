@@ -172,11 +172,25 @@ SCHEMA: dict[str, dict[str, Param]] = {
             "griffith",
             "str",
             "",
-            "bond breaking: griffith (E_b = G_c d / 2), strain (critical_strain) or none (elastic)",
+            "bond breaking: griffith (E_b = G_c d / 2; see reference_diameter), strain "
+            "(critical_strain) or none (elastic)",
             choices=("griffith", "strain", "none"),
         ),
         "critical_strain": P(
             0.01, "float", "1", "critical tensile strain (criterion strain)", low=0, low_open=True
+        ),
+        "reference_diameter": P(
+            AUTO,
+            "float",
+            "m",
+            "refinement at a fixed material (criterion griffith): E_b = G_c d_ref / 2 at "
+            "d = d_ref, scaled as E_b = G_c d^2 / (2 d_ref), so the failure strain of the lattice "
+            "at d_ref is held as d changes (the energy per crack length G_c d / d_ref varies); "
+            "auto: d_ref = d (G_c held, failure strain ~ d^-1/2)",
+            low=0,
+            low_open=True,
+            auto=True,
+            length=True,
         ),
         "weibull_modulus": P(
             0.0, "float", "1", "Weibull modulus of bond-energy disorder (0: none)", low=0
@@ -438,6 +452,14 @@ def _check_consistency(c: dict[str, Any]) -> None:
                 f"{s['length']:g} m x {s['width']:g} m sample with one particle "
                 f"ring around each{_unit_hint(v['diameter'], s['width'])}",
             )
+    f = c["fracture"]
+    if f["reference_diameter"] != AUTO and f["criterion"] != "griffith":
+        raise CaseError(
+            "fracture.reference_diameter",
+            f"scales the griffith bond energy; criterion {f['criterion']!r} has none to scale "
+            "(strain holds the failure strain at every d already). Remove the key or use "
+            'criterion = "griffith"',
+        )
     g = c["grains"]
     if 0 < g["size"] < 2 * d:
         raise CaseError("grains.size", f"{g['size']:g} m is under 2 particle diameters")

@@ -72,6 +72,8 @@ class Scene:
     severe_damage: float
     collapse_ratio: float
     microstructure: Microstructure | None = None
+    bond_energy: float = math.inf  # E_b of the criterion before disorder and grains, J
+    reference_diameter: float = math.nan  # griffith: d_ref of E_b (m); NaN otherwise
 
     @property
     def n_particles(self) -> int:
@@ -95,6 +97,16 @@ class Scene:
             "numerics.contact_skin": self.contact_skin,
             "numerics.energy_tolerance": self.energy_tolerance,
             "outputs.output_interval": self.output_interval,
+            **(
+                {"fracture.bond_energy": self.bond_energy}
+                if math.isfinite(self.bond_energy)
+                else {}
+            ),
+            **(
+                {"fracture.reference_diameter": self.reference_diameter}
+                if math.isfinite(self.reference_diameter)
+                else {}
+            ),
             "material.density": self.material.density,
             "material.youngs_modulus": self.material.youngs_modulus,
             "material.poisson_ratio": self.material.poisson_ratio,
@@ -341,6 +353,28 @@ def build_scene(case: dict) -> Scene:
     return scene
 
 
+def bond_energy(fracture: dict, mat: Material, spr: Springs) -> tuple[float, float]:
+    """(E_b, d_ref): the bond energy of the criterion (J per m thickness) and, for griffith,
+    the reference diameter it is defined at (m; NaN otherwise). MODEL.md section 4.
+
+    griffith: ``E_b = G_c d_ref / 2 (d / d_ref)^2``. With ``d_ref = d`` (``auto``) this is
+    ``G_c d / 2``: the energy per unit crack length (two bonds per length d of a straight crack
+    along a row) is G_c at every d, and the failure strains scale as ``d^(-1/2)``. With a fixed
+    ``d_ref`` the bond's failure strain ``sqrt(2 E_b / k) / d`` (k_n, k_s do not depend on d)
+    is that of the lattice at ``d_ref`` at every d, and the energy per crack length is
+    ``G_c d / d_ref``. strain: ``E_b = 1/2 k_n (eps_c d)^2`` (failure strain eps_c held).
+    """
+    d = spr.d
+    crit = fracture["criterion"]
+    if crit == "griffith":
+        ref = fracture["reference_diameter"]
+        d_ref = d if ref == AUTO else float(ref)
+        return mat.fracture_energy * d_ref / 2.0 * (d / d_ref) ** 2, d_ref
+    if crit == "strain":
+        return 0.5 * spr.k_n * (fracture["critical_strain"] * d) ** 2, math.nan
+    return math.inf, math.nan
+
+
 def assemble_scene(
     case: dict,
     bond_state: np.ndarray,
@@ -370,12 +404,7 @@ def assemble_scene(
     d = spr.d
     s, drv, num = case["sample"], case["drive"], case["numerics"]
     crit = case["fracture"]["criterion"]
-    if crit == "griffith":
-        e_b = mat.fracture_energy * d / 2.0
-    elif crit == "strain":
-        e_b = 0.5 * spr.k_n * (case["fracture"]["critical_strain"] * d) ** 2
-    else:
-        e_b = math.inf
+    e_b, d_ref = bond_energy(case["fracture"], mat, spr)
     bond_energy_limit = np.full(lat.n_slots, e_b)
     if bond_factor is not None and math.isfinite(e_b):
         bond_energy_limit *= bond_factor
@@ -434,6 +463,8 @@ def assemble_scene(
         severe_damage=float(out["severe_damage"]),
         collapse_ratio=float(out["collapse_ratio"]),
         microstructure=microstructure,
+        bond_energy=float(e_b),
+        reference_diameter=float(d_ref),
     )
     unknown = set(overrides) - set(fields)
     if unknown:
