@@ -48,6 +48,7 @@ class Param:
     auto: bool = False
     optional: bool = False
     length: bool = False
+    times: bool = False  # an int count, or also a list of times (s) > 0
 
 
 P = Param
@@ -291,6 +292,16 @@ SCHEMA: dict[str, dict[str, Param]] = {
             low_open=True,
             high_open=True,
         ),
+        "snapshots": P(
+            0,
+            "int",
+            "s",
+            "field snapshots (per-particle position, damage, velocity, stress sigma_xx): a list of "
+            "times after impact, or a count n (times k T / n, T the end time; auto: the "
+            "free-surface record's); 0: none",
+            low=0,
+            times=True,
+        ),
         "collapse_ratio": P(
             0.5,
             "float",
@@ -334,6 +345,8 @@ def check_value(dotted: str, p: Param, value: Any) -> Any:
         return None
     if p.auto and value == AUTO:
         return AUTO
+    if p.times and isinstance(value, list | tuple):
+        return _check_times(dotted, value)
     want = {
         "float": "a number",
         "int": "a whole number",
@@ -371,6 +384,18 @@ def check_value(dotted: str, p: Param, value: Any) -> Any:
             op = "<" if p.high_open else "<="
             raise CaseError(dotted, f"must be {op} {p.high:g}{unit}, got {value:g}")
     return value
+
+
+def _check_times(dotted: str, value) -> list[float]:
+    """A list of times (s): finite numbers > 0, returned sorted, without repeats."""
+    times = []
+    for t in value:
+        if isinstance(t, bool) or not isinstance(t, int | float) or not math.isfinite(t):
+            raise CaseError(dotted, f"expected a count or a list of times in s, got {t!r}")
+        if t <= 0:
+            raise CaseError(dotted, f"times must be > 0 s (after impact), got {t:g}")
+        times.append(float(t))
+    return sorted(set(times))
 
 
 def _unit_hint(value: float, limit: float) -> str:

@@ -123,11 +123,34 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "particle_depth": (("particle",), "m", "rest depth of each target particle"),
     "particle_y": (("particle",), "m", "rest y of each target particle"),
     "particle_damage": (("particle",), "1", "broken / initial bonds of each target particle"),
+    # field snapshots (outputs.snapshots; lsmstudy.snapshots), float32, compressed on disk
+    "snapshot_time": (("snapshot",), "s", "time of the snapshot since impact"),
+    "snapshot_x": (("snapshot", "particle"), "m", "x position of each target particle"),
+    "snapshot_y": (("snapshot", "particle"), "m", "y position of each target particle"),
+    "snapshot_damage": (
+        ("snapshot", "particle"),
+        "1",
+        "broken / initial bonds of each target particle",
+    ),
+    "snapshot_velocity_x": (("snapshot", "particle"), "m s-1", "x-velocity of each particle"),
+    "snapshot_velocity_y": (("snapshot", "particle"), "m s-1", "y-velocity of each particle"),
+    "snapshot_stress": (
+        ("snapshot", "particle"),
+        "Pa",
+        "virial stress sigma_xx of each target particle (bonds and contacts), compression positive",
+    ),
 }
+# written with zlib (level 4, shuffled): the snapshots are most of a case file's bytes
+COMPRESSED_DIMS = {"snapshot"}
+
+
+def compressed(dims) -> bool:
+    return bool(COMPRESSED_DIMS & set(dims))
 
 
 def flatten_case(case: dict, prefix: str = "") -> dict:
-    """{"sample": {"length": 1}} -> {"sample.length": 1}; None and bools as strings."""
+    """{"sample": {"length": 1}} -> {"sample.length": 1}; None and bools as strings, lists as
+    float arrays."""
     out = {}
     for key, value in case.items():
         name = f"{prefix}{key}"
@@ -137,6 +160,8 @@ def flatten_case(case: dict, prefix: str = "") -> dict:
             out[name] = "none"
         elif isinstance(value, bool):
             out[name] = "true" if value else "false"
+        elif isinstance(value, list | tuple):
+            out[name] = np.asarray(value, float)  # a list of times (outputs.snapshots)
         else:
             out[name] = value
     return out
@@ -202,6 +227,8 @@ def cf_encoding(ds) -> dict:
             e["dtype"] = "int32"
         if name in ds.coords and v.dtype.kind in "fiu":
             e["_FillValue"] = None
+        if compressed(v.dims) and v.ndim > 1:
+            e.update(zlib=True, complevel=4, shuffle=True)
         if e:
             enc[name] = e
     return enc
@@ -269,7 +296,11 @@ def _write_direct(ds, path: str) -> None:
             kind = v.dtype.kind
             coord = name in ds.coords
             fill = np.nan if kind == "f" and not coord else None
-            var = nc.createVariable(name, str if kind == "O" else v.dtype, v.dims, fill_value=fill)
+            pack = {"zlib": True, "complevel": 4, "shuffle": True}
+            pack = pack if compressed(v.dims) and v.ndim > 1 else {}
+            var = nc.createVariable(
+                name, str if kind == "O" else v.dtype, v.dims, fill_value=fill, **pack
+            )
             attrs = dict(v.attrs)
             if not coord:
                 linked = [c for c in aux if set(ds.variables[c].dims) <= set(v.dims)]

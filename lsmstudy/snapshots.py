@@ -1,0 +1,302 @@
+"""Field snapshots: per-particle damage, velocity and stress at chosen times (issue 10).
+
+``outputs.snapshots`` asks for them: a list of times after impact (s), or a count ``n`` (the
+times ``k T / n``, k = 1 .. n, with ``T`` the scene's end time: the explicit end, or with an
+auto end the earliest end, when the free-surface record is complete). The loop stops on the
+step nearest each time (``round(t / dt)``, so within ``dt / 2``) and records the state; the
+time stored is that step's (``snapshot_time``). Times past the run's actual end are not taken.
+
+Each snapshot holds, for every target particle (the dataset's ``particle`` dimension, the
+order of ``particle_depth``), as float32 and compressed on disk:
+
+- ``snapshot_x``, ``snapshot_y``: the particle's position (m), the deformed configuration;
+- ``snapshot_damage``: broken / initial bonds of the particle;
+- ``snapshot_velocity_x``, ``snapshot_velocity_y`` (m/s);
+- ``snapshot_stress``: the particle's virial stress sigma_xx, compression positive (Pa),
+  ``sigma_i = -(1/A) sum_j 1/2 r_ij,x F_ij,x`` over its intact bonds and its contacts (normal
+  and friction), ``A = (sqrt(3)/2) d^2``: the per-particle term of ``probe_stress``, whose
+  slab mean it equals (tested).
+
+:func:`draw_snapshots` draws a sequence of maps from a case's dataset, each particle a disk
+of its true diameter at its current position.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .lattice import ROW_SPACING
+
+FIELDS = ("x", "y", "damage", "velocity_x", "velocity_y", "stress")
+VARIABLES = tuple(f"snapshot_{f}" for f in FIELDS)
+
+
+def snapshot_times(spec, end_time: float) -> np.ndarray:
+    """The requested times (s) of ``outputs.snapshots``: a list of times, or a count of times
+    spread evenly over (0, end_time]; 0 or an empty list gives none."""
+    if spec is None or isinstance(spec, bool):
+        return np.zeros(0)
+    if isinstance(spec, int | np.integer):
+        n = int(spec)
+        return end_time * np.arange(1, n + 1) / n if n > 0 else np.zeros(0)
+    times = np.asarray(sorted(float(t) for t in spec), float)
+    return times
+
+
+def snapshot_steps(times: np.ndarray, dt: float) -> np.ndarray:
+    """The step nearest each time (at least 1), without repeats."""
+    steps = np.maximum(1, np.rint(np.asarray(times) / dt)).astype(np.int64)
+    return np.unique(steps)
+
+
+def particle_stress_xx(sim) -> np.ndarray:
+    """Virial sigma_xx of every particle [n] (Pa, compression positive).
+
+    Bonds: the exact geometry of the bond kernel's scalar path (``slot_geometry``),
+    ``F_i,x = (k_n delta_n r_x - k_s delta_s (d / l) r_y) / l``; contacts: the pairs of the last
+    force evaluation that overlap, ``F_i,x = (k_n (l - d) r_x - F_t r_y) / l`` with the friction
+    ``F_t`` the kernel stored. Each end of a bond or contact gets half of ``r_x F_i,x``.
+    """
+    from .kernels.bonds import SLOT_COS, SLOT_SIN
+    from .kernels.state import N_PAIRS
+
+    sc = sim.scene
+    sp = sc.springs
+    p = sim.particles
+    s = sim.slots
+    n = p.x.shape[0]
+    d = sp.d
+    width = sc.lattice.width
+    b = np.flatnonzero(s.state == 1)
+    i = b % n
+    j = s.bond_j[b].astype(np.int64)
+    kind = b // n
+    rx = p.x[j] - p.x[i]
+    ry = p.y[j] + s.bond_image[b] * width - p.y[i]
+    length = np.hypot(rx, ry)
+    c0, s0 = SLOT_COS[kind], SLOT_SIN[kind]
+    turn = 2.0 * np.arctan2(c0 * ry - s0 * rx, c0 * rx + s0 * ry)
+    if sc.rotation:
+        turn = np.angle(np.exp(1j * (turn - p.theta[i] - p.theta[j])))
+    dn = length - d
+    ds = 0.5 * d * turn
+    gx = (sp.k_n * dn * rx - sp.k_s * ds * d / length * ry) / length
+    w = 0.5 * rx * gx
+    virial = np.bincount(i, w, n) + np.bincount(j, w, n)
+    con = sim.contacts
+    m = int(con.counts[N_PAIRS])
+    if sc.contacts and m > 0:
+        pi = con.pair_i[:m]
+        pj = con.pair_j[:m]
+        cx = p.x[pj] - p.x[pi]
+        cy = p.y[pj] - p.y[pi]
+        cy -= width * np.rint(cy / width)
+        cl = np.hypot(cx, cy)
+        touch = cl < d
+        cx, cy, cl, pi, pj = cx[touch], cy[touch], cl[touch], pi[touch], pj[touch]
+        ft = con.pair_ft[:m][touch]
+        gx = (sp.k_n * (cl - d) * cx - ft * cy) / cl
+        w = 0.5 * cx * gx
+        virial += np.bincount(pi, w, n) + np.bincount(pj, w, n)
+    return -virial / (ROW_SPACING * d * d)
+
+
+class Snapshots:
+    """The snapshots of one run: which steps, and what was recorded at each."""
+
+    def __init__(self, scene, spec=None):
+        if spec is None:
+            spec = scene.case.get("outputs", {}).get("snapshots", 0)
+        end = scene.max_end_time if not scene.auto_end else scene.end_time
+        self.requested = snapshot_times(spec, end)
+        self.steps = snapshot_steps(self.requested, scene.dt) if self.requested.size else []
+        self.steps = [int(k) for k in self.steps]
+        self.taken: list[tuple[float, dict]] = []
+        keep = np.flatnonzero(scene.is_target)
+        self.keep = keep
+
+    def __bool__(self) -> bool:
+        return bool(self.steps)
+
+    def next_step(self, step: int) -> int | None:
+        """The first snapshot step after ``step`` (None when none is left)."""
+        for k in self.steps:
+            if k > step:
+                return k
+        return None
+
+    def due(self, step: int) -> bool:
+        return step in self.steps
+
+    def take(self, sim) -> None:
+        """Record the state of ``sim`` now."""
+        from .diagnostics import particle_damage
+
+        lat = sim.scene.lattice
+        keep = self.keep
+        damage = particle_damage(
+            lat.n_particles, lat.bond_i, lat.bond_j, sim.target_bond, sim.state != 1
+        )
+        p = sim.particles
+        fields = {
+            "x": p.x[keep],
+            "y": p.y[keep],
+            "damage": damage[keep],
+            "velocity_x": p.vx[keep],
+            "velocity_y": p.vy[keep],
+            "stress": particle_stress_xx(sim)[keep],
+        }
+        self.taken.append((sim.time, {k: v.astype(np.float32) for k, v in fields.items()}))
+
+    def arrays(self) -> tuple[dict, dict]:
+        """(data, coords) for the dataset; empty when nothing was asked for or taken."""
+        if not self.taken:
+            return {}, {}
+        data = {f"snapshot_{f}": np.stack([fields[f] for _, fields in self.taken]) for f in FIELDS}
+        return data, {"snapshot_time": np.array([t for t, _ in self.taken])}
+
+
+# -- drawing --------------------------------------------------------------------------------
+FIELD_STYLE = {
+    # field: (label, unit scale, unit, colour map)
+    "damage": ("damage (broken / initial bonds)", 1.0, "1", "magma_r"),
+    "velocity_x": ("x-velocity", 1.0, "m/s", "viridis"),
+    "velocity_y": ("y-velocity", 1.0, "m/s", "coolwarm"),
+    "stress": ("stress sigma_xx (compression +)", 1e-9, "GPa", "RdBu_r"),
+}
+
+
+def particle_disks(ax, x, y, d: float, values, cmap, norm, width: float | None = None):
+    """Draw particles as disks of diameter d at (x, y) in data units; y wrapped into [0, W)."""
+    from matplotlib.collections import EllipseCollection
+
+    if width:
+        y = np.mod(y, width)
+    offsets = np.column_stack([np.asarray(x, float) * 1e3, np.asarray(y, float) * 1e3])
+    size = np.full(offsets.shape[0], d * 1e3)
+    coll = EllipseCollection(
+        size,
+        size,
+        np.zeros_like(size),
+        units="xy",
+        offsets=offsets,
+        offset_transform=ax.transData,
+        cmap=cmap,
+        norm=norm,
+        linewidths=0,
+    )
+    coll.set_array(np.asarray(values, float))
+    ax.add_collection(coll)
+    return coll
+
+
+def field_norm(field: str, values: np.ndarray):
+    """A colour norm for a field over all the snapshots drawn together."""
+    from matplotlib.colors import Normalize, TwoSlopeNorm
+
+    _, scale, _, _ = FIELD_STYLE[field]
+    v = np.asarray(values, float) * scale
+    v = v[np.isfinite(v)]
+    if field == "damage":
+        return Normalize(0.0, 1.0)
+    if field == "velocity_y" or (field == "stress" and v.size and v.min() < 0):
+        top = float(np.percentile(np.abs(v), 99.5)) if v.size else 1.0
+        if field == "stress":
+            low = float(np.percentile(v, 0.5)) if v.size else -1.0
+            return TwoSlopeNorm(0.0, min(low, -1e-3 * top), max(top, 1e-12))
+        return Normalize(-top, top)
+    top = float(np.percentile(v, 99.5)) if v.size else 1.0
+    return Normalize(0.0, max(top, 1e-12))
+
+
+def draw_snapshots(
+    ax_grid,
+    datasets: Sequence,
+    field: str = "damage",
+    labels: Sequence[str] | None = None,
+    times: Sequence[float] | None = None,
+):
+    """Maps of one field: a row per time, a column per dataset (cases with snapshots).
+
+    ``ax_grid`` is a 2D array of axes [n_times, n_datasets]. ``times`` picks, for each row, the
+    snapshot nearest that time (default: every snapshot of the first dataset). Returns the
+    colour mappable (for a colour bar).
+    """
+    label, scale, unit, cmap = FIELD_STYLE[field]
+    first = datasets[0]
+    if times is None:
+        times = first.snapshot_time.values
+    pick = [[int(np.argmin(np.abs(ds.snapshot_time.values - t))) for t in times] for ds in datasets]
+    every = np.concatenate(
+        [
+            ds[f"snapshot_{field}"].values[k].ravel()
+            for ds, ks in zip(datasets, pick, strict=True)
+            for k in ks
+        ]
+    )
+    norm = field_norm(field, every)
+    mappable = None
+    for col, ds in enumerate(datasets):
+        d = float(ds.attrs["case.sample.particle_diameter"])
+        width = _width(ds)
+        length = float(ds.sample_length)
+        for row, k in enumerate(pick[col]):
+            ax = ax_grid[row, col]
+            values = ds[f"snapshot_{field}"].values[k].astype(float) * scale
+            mappable = particle_disks(
+                ax,
+                ds.snapshot_x.values[k],
+                ds.snapshot_y.values[k],
+                d,
+                values,
+                cmap,
+                norm,
+                width,
+            )
+            ax.set_xlim(-0.02 * length * 1e3, 1.02 * length * 1e3)
+            ax.set_ylim(0, width * 1e3)
+            ax.set_aspect("equal")
+            t = float(ds.snapshot_time.values[k])
+            text = f"t = {t * 1e9:.0f} ns"
+            if labels is not None and row == 0:
+                ax.set_title(labels[col], fontsize=10)
+            ax.text(
+                0.01,
+                0.96,
+                text,
+                transform=ax.transAxes,
+                va="top",
+                ha="left",
+                fontsize=8,
+                bbox={"facecolor": "white", "alpha": 0.75, "lw": 0, "pad": 1.5},
+            )
+    return mappable, f"{label} ({unit})"
+
+
+def _width(ds) -> float:
+    """The periodic width as built (n_cols d)."""
+    d = float(ds.attrs["case.sample.particle_diameter"])
+    n_cols = max(3, round(float(ds.attrs["case.sample.width"]) / d))
+    return n_cols * d
+
+
+def front_depth(ds, threshold: float = 0.5) -> np.ndarray:
+    """Per snapshot: the depth (m) of the damage front, the far edge of the contiguous run of
+    slabs (``outputs.bin_rows`` rows each) from the impact face whose mean particle damage is at
+    least ``threshold``; 0 where the first slab is below it."""
+    depth = ds.particle_depth.values.astype(float)
+    d = float(ds.attrs["case.sample.particle_diameter"])
+    h = ROW_SPACING * d
+    per = int(ds.attrs.get("case.outputs.bin_rows", 6))
+    bins = np.rint(depth / h).astype(int) // per
+    n_bins = int(bins.max()) + 1
+    count = np.maximum(np.bincount(bins, None, n_bins), 1)
+    out = []
+    for k in range(ds.snapshot_time.size):
+        dmg = np.nan_to_num(ds.snapshot_damage.values[k].astype(float))
+        below = np.flatnonzero(np.bincount(bins, dmg, n_bins) / count < threshold)
+        run = below[0] if below.size else n_bins
+        out.append(run * per * h)
+    return np.array(out)
