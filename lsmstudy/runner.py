@@ -114,13 +114,15 @@ def run_case_task(case: dict, cid: str, threads: int):
         }
 
 
-def run_batch_task(batch: list, threads: int) -> list:
+def run_batch_task(batch: list, threads: int, task=None) -> list:
     """Run several small cases in one task, in order: [(kind, payload)] as ``run_case_task``.
 
     Small cases are batched so that the platform's cost per task (submission, scheduling, the
-    trip back) is paid once per batch, not once per case.
+    trip back) is paid once per batch, not once per case. ``task`` replaces ``run_case_task``
+    (same signature and result; ``lsmstudy.converge`` measures each case's peak memory so).
     """
-    return [run_case_task(case, cid, threads) for case, cid in batch]
+    task = task or run_case_task
+    return [task(case, cid, threads) for case, cid in batch]
 
 
 # a task should hold about this much estimated work (core-seconds) ...
@@ -217,10 +219,12 @@ def run_study(
     echo=print,
     connect_timeout: float = 20.0,
     costs: dict | None = None,
+    task=None,
 ) -> RunSummary:
     """Run what is not done (everything with ``force``); write each case as it finishes.
 
     ``costs`` ({case id: estimated core-seconds}) lets small cases run several to a task.
+    ``task``: an importable function that replaces ``run_case_task`` (same signature, result).
     """
     t_start = time.perf_counter()
     with StudyLock(study.output):
@@ -238,7 +242,16 @@ def run_study(
         done, failed, interrupted, timings = [], [], False, {}
         if todo:
             done, failed, interrupted, timings = _run_cases(
-                study, todo, workers, scheduler, fail_fast, threads, echo, connect_timeout, costs
+                study,
+                todo,
+                workers,
+                scheduler,
+                fail_fast,
+                threads,
+                echo,
+                connect_timeout,
+                costs,
+                task,
             )
         combined = None
         if any(study.case_file(c.id).exists() for c in study.cases):
@@ -299,7 +312,16 @@ def _case_dataset(study, payload):
 
 
 def _run_cases(
-    study, todo, workers, scheduler, fail_fast, threads, echo, connect_timeout=20.0, costs=None
+    study,
+    todo,
+    workers,
+    scheduler,
+    fail_fast,
+    threads,
+    echo,
+    connect_timeout=20.0,
+    costs=None,
+    task=None,
 ):
     """Submit, collect and write: (done ids, failed ids, interrupted, timings).
 
@@ -336,13 +358,14 @@ def _run_cases(
             if len(batch) == 1:
                 c = batch[0]
                 fut = client.submit(
-                    run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
+                    task or run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
                 )
             else:
                 fut = client.submit(
                     run_batch_task,
                     [(c.case, c.id) for c in batch],
                     per_case,
+                    task,
                     key=f"cases-{batch[0].id}-{len(batch)}",
                     pure=False,
                 )
