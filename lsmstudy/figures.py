@@ -1,0 +1,1274 @@
+"""The paper's figures (issue 10): ``python -m lsmstudy.figures all [--quick]``.
+
+Three studies under ``studies/paper/`` (``waves``, ``shielding``, ``snapshots``; small versions
+in ``studies/paper/quick/``) run on the study platform (resumable: a case already in
+``results/paper/<study>/cases/`` is not run again), and this module draws F1-F8 from their case
+files. Each figure function returns what it measured and the claims it checked, which
+:func:`main` writes beside the PNGs (``figures.json``, ``figures.md``). docs/figures.md says
+what each figure shows and why each measure is defined as it is.
+
+Measures (each a small function, tested on records of known answer in tests/test_figures.py):
+
+- wave arrivals at a plane: the elastic front where the particle velocity first reaches
+  2 % of the impact velocity; the deformation front where it first reaches 80 % of its peak
+  before the elastic wave reflected at the free rear returns, at ``(2 L - x) / c_L``;
+- wave speeds: the least-squares slope of depth against arrival time;
+- the elastic precursor at the free surface (:func:`precursor_level`): over the first pulse
+  (2 L_f / c_L from the arrival), the level at the bend of a two-segment fit of the rise where
+  the fit bends to less than half its first slope (two waves), else the first wave's peak;
+  ``sigma_HEL = rho_0 U_e u_fs / 2``, with the sample's mean density ``rho_0 = (1 - porosity)
+  rho`` and ``U_e = L / t`` at half that level. A precursor at 80 % of the impact velocity or
+  more (the full elastic free-surface velocity of a symmetric impact) means the record stayed
+  elastic: no HEL;
+- void states by depth, from ``void_depth`` and ``void_state`` of each case file;
+- the energy partition: each ledger term at the end over the initial total (the flyer's
+  kinetic energy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+STUDY_DIR = REPO / "studies" / "paper"
+STUDIES = ("waves", "shielding", "snapshots")
+DOC_FIGURES = REPO / "docs" / "figures"
+QUICK_FIGURES = REPO / "results" / "paper-quick" / "figures"
+
+# Ahrens, Gust and Royce, J. Appl. Phys. 39 (1968): Hugoniot elastic limit of alumina
+AHRENS_1968 = ((0.0, 11.2e9, 1.3e9), (0.04, 8.3e9, 0.5e9))  # (porosity, HEL, +-), Pa
+ELASTIC_FRONT = 0.02  # of the impact velocity
+DEFORMATION_FRONT = 0.8  # of the plane's peak velocity
+DPI = 130
+SEED_STYLES = ("-", "--", ":", "-.")
+SEED_MARKERS = ("o", "s", "^", "D", "v")
+
+
+# -- measures -------------------------------------------------------------------------------
+def crossing(t: np.ndarray, u: np.ndarray, level: float, start: int = 0) -> float:
+    """The first time at or after index ``start`` at which ``u`` reaches ``level`` (linear
+    interpolation between samples); NaN if it never does."""
+    u = np.asarray(u, float)
+    hit = np.flatnonzero(u[start:] >= level)
+    if hit.size == 0:
+        return math.nan
+    k = start + int(hit[0])
+    if k == start or u[k] == u[k - 1]:
+        return float(t[k])
+    f = (level - u[k - 1]) / (u[k] - u[k - 1])
+    return float(t[k - 1] + f * (t[k] - t[k - 1]))
+
+
+def fit_speed(depth: np.ndarray, arrival: np.ndarray) -> float:
+    """Least-squares slope of depth against arrival time (m/s); NaN with fewer than 3 points."""
+    ok = np.isfinite(depth) & np.isfinite(arrival)
+    if ok.sum() < 3 or np.ptp(arrival[ok]) <= 0:
+        return math.nan
+    return float(np.polyfit(arrival[ok], depth[ok], 1)[0])
+
+
+def plane_arrivals(
+    t: np.ndarray, u: np.ndarray, depth: float, velocity: float, length: float, c_l: float
+) -> tuple[float, float]:
+    """(elastic, deformation) arrival times at a plane from its velocity record ``u(t)``."""
+    t_e = crossing(t, u, ELASTIC_FRONT * velocity)
+    before = t < (2 * length - depth) / c_l
+    if not np.isfinite(t_e) or before.sum() < 2:
+        return t_e, math.nan
+    peak = float(np.max(u[before]))
+    return t_e, crossing(t[before], u[before], DEFORMATION_FRONT * peak)
+
+
+def wave_fronts(ds, fit_depth: float = 0.4) -> dict:
+    """Arrivals at every probe and the fronts' speeds (fits over probes at depth <= fit_depth
+    L for the deformation wave, every probe for the elastic one)."""
+    t = ds.time.values
+    depth = ds.probe.values
+    v = float(ds.attrs["case.drive.velocity"])
+    length = float(ds.sample_length)
+    c_l = float(ds.longitudinal_wave_speed)
+    arr = np.array(
+        [
+            plane_arrivals(t, ds.probe_velocity.values[q], depth[q], v, length, c_l)
+            for q in range(depth.size)
+        ]
+    )
+    near = depth <= fit_depth * length
+    return {
+        "depth": depth,
+        "elastic": arr[:, 0],
+        "deformation": arr[:, 1],
+        "elastic_speed": fit_speed(depth, arr[:, 0]),
+        "deformation_speed": fit_speed(depth[near], arr[near, 1]),
+    }
+
+
+def hinge_fit(t: np.ndarray, u: np.ndarray) -> tuple[float, float, float, int]:
+    """The continuous two-segment least-squares fit of u(t): (level at the hinge, slope
+    before, slope after, hinge index); the hinge is the interior sample of least residual."""
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    best = (math.inf, math.nan, math.nan, math.nan, -1)
+    for b in range(2, t.size - 2):
+        basis = np.column_stack([np.ones_like(t), t - t[b], np.maximum(t - t[b], 0.0)])
+        coef, *_ = np.linalg.lstsq(basis, u, rcond=None)
+        sse = float(np.sum((basis @ coef - u) ** 2))
+        if sse < best[0]:
+            best = (sse, coef[0], coef[1], coef[1] + coef[2], b)
+    return best[1], best[2], best[3], best[4]
+
+
+def precursor_level(t: np.ndarray, u: np.ndarray, velocity: float, duration: float) -> dict:
+    """The elastic precursor's free-surface velocity in a record ``u(t)`` (m/s).
+
+    The first wave is the record over ``duration`` (the pulse, 2 L_f / c_L) from its arrival
+    (the first sample at 5 % of its peak U there). Its rise runs to 95 % of U. Where a two-
+    segment fit of the rise bends to less than half its first slope, the rise holds two waves
+    and the precursor is the level at the bend; otherwise the first wave is one front and the
+    precursor is U. ``elastic``: the level is 80 % of the impact velocity or more, the full
+    free-surface velocity of an elastic symmetric impact (no elastic limit was reached)."""
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    out = {"level": math.nan, "arrival": math.nan, "two_wave": False, "elastic": False}
+    start = np.flatnonzero(u >= ELASTIC_FRONT * velocity)
+    if start.size == 0:
+        return out
+    window = (t >= t[start[0]]) & (t <= t[start[0]] + duration)
+    peak = float(np.max(u[window]))
+    i0 = int(np.flatnonzero(window & (u >= 0.05 * peak))[0])
+    i1 = int(np.flatnonzero((np.arange(t.size) >= i0) & (u >= 0.95 * peak))[0])
+    level = peak
+    if i1 - i0 >= 6:
+        bend, s1, s2, _ = hinge_fit(t[i0 : i1 + 1], u[i0 : i1 + 1])
+        if s1 > 0 and s2 < 0.5 * s1:
+            level, out["two_wave"] = bend, True
+    out["level"] = float(level)
+    out["arrival"] = crossing(t, u, 0.5 * level)
+    out["elastic"] = bool(level >= 0.8 * velocity)
+    return out
+
+
+def precursor(ds) -> dict:
+    """The elastic precursor of a case's free-surface record: level (m/s), arrival (s), speed
+    U_e = L / arrival, HEL = rho_0 U_e level / 2 (Pa; NaN for an elastic record)."""
+    v = float(ds.attrs["case.drive.velocity"])
+    length = float(ds.sample_length)
+    c_l = float(ds.longitudinal_wave_speed)
+    duration = 2 * float(ds.flyer_thickness) / c_l
+    out = precursor_level(ds.time.values, ds.free_surface_velocity.values, v, duration)
+    out["speed"] = length / out["arrival"] if out["arrival"] > 0 else math.nan
+    out["hel"] = math.nan
+    if not np.isfinite(out["level"]):
+        out["why"] = "no wave reached the free surface"
+    elif out["elastic"]:
+        out["why"] = "elastic: the precursor is the full free-surface velocity"
+    else:
+        rho0 = float(ds.attrs["used.material.density"]) * (1.0 - float(ds.measured_porosity))
+        out["hel"] = 0.5 * rho0 * out["speed"] * out["level"]
+        out["why"] = "two waves in the rise" if out["two_wave"] else "one front, its peak"
+    return out
+
+
+def void_states_by_depth(void_depth, void_state, length: float, n_bins: int):
+    """(bin centres m, collapsed fraction, intact fraction, count) per depth bin of L / n_bins."""
+    edges = np.linspace(0.0, length, n_bins + 1)
+    idx = np.clip(np.digitize(void_depth, edges) - 1, 0, n_bins - 1)
+    count = np.bincount(idx, minlength=n_bins).astype(float)
+    coll = np.bincount(idx, np.asarray(void_state) == 2, n_bins)
+    intact = np.bincount(idx, np.asarray(void_state) == 0, n_bins)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return 0.5 * (edges[1:] + edges[:-1]), coll / count, intact / count, count
+
+
+ENERGY_TERMS = (
+    ("fracture_energy", "fracture", "#d62728"),
+    ("friction_energy", "friction", "#ff7f0e"),
+    ("kinetic_energy", "kinetic", "#1f77b4"),
+    ("strain_energy", "strain", "#2ca02c"),
+    ("damping_energy", "damping", "#9467bd"),
+    ("absorbed_energy", "absorbed (rear)", "#8c564b"),
+)
+
+
+def energy_partition(ds) -> dict:
+    """Each ledger term at the end over the initial total (the flyer's kinetic energy and the
+    contacts' strain at t = 0); ``error`` the part the books miss."""
+    total0 = float(ds.kinetic_energy.values[0] + ds.strain_energy.values[0])
+    out = {name: float(ds[name].values[-1]) / total0 for name, _, _ in ENERGY_TERMS}
+    out["error"] = 1.0 - sum(out.values())
+    return out
+
+
+# -- the data -------------------------------------------------------------------------------
+class Runs:
+    """The done cases of one study: [(swept values by short name, dataset)]."""
+
+    SHORT = {"voids.porosity": "porosity", "drive.velocity": "velocity", "seed": "seed"}
+
+    def __init__(self, study):
+        from .dataset import open_dataset
+        from .provenance import case_states
+
+        self.study = study
+        states = case_states(study)
+        self.items = []
+        for c in study.cases:
+            if states[c.id] != "done":
+                continue
+            ds = open_dataset(study.case_file(c.id))
+            key = {
+                "porosity": c.case["voids"]["porosity"],
+                "velocity": c.case["drive"]["velocity"],
+                "seed": c.case["seed"],
+            }
+            self.items.append((key, ds))
+        self.n_cases = len(study.cases)
+
+    def values(self, name: str) -> list:
+        return sorted({k[name] for k, _ in self.items})
+
+    def select(self, **want) -> list:
+        return [(k, ds) for k, ds in self.items if all(k[n] == v for n, v in want.items())]
+
+    def one(self, **want):
+        found = self.select(**want)
+        return found[0][1] if found else None
+
+    def scene(self) -> str:
+        """What was run, for a title: material, sample, resolution, flyer, seeds."""
+        ds = self.items[0][1]
+        a = ds.attrs
+        seeds = self.values("seed")
+        seed_text = f"seeds {seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"seed {seeds[0]}"
+        unsettled = sum(int(d.settled) == 0 for _, d in self.items)
+        end = "settled end" if a.get("case.numerics.end_time") == "auto" else "fixed end"
+        d_um = a["case.sample.particle_diameter"] * 1e6
+        text = (
+            f"{a.get('case.material.preset', 'custom')}, L {a['case.sample.length'] * 1e3:g} mm"
+            f" x W {a['case.sample.width'] * 1e3:g} mm, d {d_um:g} um, "
+            f"flyer {a['case.drive.thickness'] * 1e3:g} mm, voids "
+            f"{a['case.voids.diameter'] * 1e6:g} um, {seed_text}, {end}"
+        )
+        if unsettled and end == "settled end":
+            text += f" ({unsettled} unsettled)"
+        return text
+
+
+@dataclass
+class Claim:
+    text: str
+    held: bool | None  # None: not checked at this size
+    measured: str
+
+
+@dataclass
+class Drawn:
+    name: str
+    path: str
+    caption: str
+    claims: list = field(default_factory=list)
+    numbers: dict = field(default_factory=dict)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 9, "axes.titlesize": 9, "legend.fontsize": 7.5})
+    return plt
+
+
+def _colours(plt, n: int, cmap: str = "viridis"):
+    return plt.get_cmap(cmap)(np.linspace(0.0, 0.85, max(n, 1)))
+
+
+def _save(fig, out: Path, name: str, plt) -> Path:
+    path = out / f"{name}.png"
+    fig.savefig(path, dpi=DPI, bbox_inches="tight", pad_inches=0.05)
+    plt.close(fig)
+    return path
+
+
+def _pct(p: float) -> str:
+    return f"{p * 100:g} %"
+
+
+def _mean_sd(values) -> tuple[float, float]:
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def _ns(t) -> np.ndarray:
+    return np.asarray(t) * 1e9
+
+
+# -- F1: free-surface records -----------------------------------------------------------------
+def figure_records(runs: Runs, out: Path, plt, velocities: Sequence[float] | None = None):
+    vel = list(velocities or [runs.values("velocity")[0], runs.values("velocity")[-1]])
+    por = runs.values("porosity")
+    seeds = runs.values("seed")
+    colours = _colours(plt, len(por), "viridis")
+    fig, axes = plt.subplots(
+        1, len(vel), figsize=(5.2 * len(vel), 3.8), squeeze=False, layout="constrained"
+    )
+    numbers, claims = {}, []
+    for j, v in enumerate(vel):
+        ax = axes[0, j]
+        t_end = 0.0
+        for i, p in enumerate(por):
+            for s_i, s in enumerate(seeds):
+                ds = runs.one(porosity=p, velocity=v, seed=s)
+                if ds is None:
+                    continue
+                if p == 0 and s_i > 0:
+                    continue  # a dense sample has no random microstructure: one seed shows all
+                t = _ns(ds.time.values)
+                label = f"porosity {_pct(p)}" if s_i == 0 else None
+                ax.plot(
+                    t,
+                    ds.free_surface_velocity,
+                    color=colours[i],
+                    lw=1.0,
+                    ls=SEED_STYLES[s_i % 4],
+                    label=label,
+                )
+                pre = precursor(ds)
+                numbers[f"v{v:g}_p{p:g}_s{s}"] = {
+                    "precursor_level": pre["level"],
+                    "arrival_ns": pre["arrival"] * 1e9,
+                    "final_velocity": float(ds.free_surface_velocity.values[-1]),
+                    "rise_10_90_ns": _rise_time(ds) * 1e9,
+                }
+                t_end = max(
+                    t_end, 3.0 * float(ds.sample_length) / float(ds.longitudinal_wave_speed)
+                )
+        ds0 = runs.items[0][1]
+        arrival = float(ds0.sample_length) / float(ds0.longitudinal_wave_speed) * 1e9
+        ax.axvline(arrival, color="grey", ls=":", lw=0.8, label="L / c_L (dense)")
+        ax.set_xlim(0.8 * arrival, t_end * 1e9)
+        ax.set_xlabel("time since impact (ns)")
+        ax.set_ylabel("free-surface velocity (m/s)")
+        ax.set_title(f"impact velocity {v:g} m/s")
+        ax.grid(alpha=0.3)
+        if j == 0:
+            ax.legend(loc="upper left", ncol=1)
+    if len(seeds) > 1:
+        from matplotlib.lines import Line2D
+
+        handles = [
+            Line2D([], [], color="grey", ls=SEED_STYLES[k % 4], label=f"seed {s}")
+            for k, s in enumerate(seeds)
+        ]
+        axes[0, -1].legend(handles=handles, loc="upper right", title="porous samples")
+    fig.suptitle(f"F1 free-surface velocity, dense and porous\n{runs.scene()}", fontsize=9)
+    path = _save(fig, out, "F1_free_surface", plt)
+    # the claim: a porous record shows the precursor well before its main rise, a dense one
+    # a single sharp front
+    hi = vel[-1]
+    dense = numbers.get(f"v{hi:g}_p0_s{seeds[0]}")
+    porous = [numbers[k] for k in numbers if k.startswith(f"v{hi:g}_p") and "_p0_" not in k]
+    if dense and porous:
+        slow = [n["rise_10_90_ns"] for n in porous]
+        held = min(slow) > 2 * dense["rise_10_90_ns"]
+        claims.append(
+            Claim(
+                f"at {hi:g} m/s the porous records rise over a longer time than the dense one (an "
+                "elastic precursor ahead of a slower deformation wave)",
+                bool(held),
+                f"10-90 % rise: dense {dense['rise_10_90_ns']:.1f} ns, porous "
+                f"{min(slow):.1f}-{max(slow):.1f} ns",
+            )
+        )
+    caption = (
+        "Free-surface velocity against time, dense (black-to-yellow: porosity) at two "
+        "impact velocities; line style tells the seeds apart; dotted: the dense elastic "
+        "arrival L / c_L."
+    )
+    return Drawn("F1", str(path), caption, claims, numbers)
+
+
+def _rise_time(ds) -> float:
+    """10-90 % rise time of the free-surface record to its maximum (s)."""
+    t = ds.time.values
+    u = ds.free_surface_velocity.values
+    top = float(np.max(u))
+    return crossing(t, u, 0.9 * top) - crossing(t, u, 0.1 * top)
+
+
+# -- F2: damage maps over time --------------------------------------------------------------
+def figure_snapshots(runs: Runs, out: Path, plt):
+    from .snapshots import draw_snapshots, front_depth
+
+    cases = [ds for _, ds in sorted(runs.items, key=lambda kd: kd[0]["porosity"])]
+    cases = [ds for ds in cases if "snapshot_time" in ds]
+    if not cases:
+        return None
+    times = cases[0].snapshot_time.values
+    n = times.size
+    length = float(cases[0].sample_length)
+    width = float(cases[0].attrs["case.sample.width"])
+    panel_w = 5.0
+    panel_h = panel_w * width / length
+    fig = plt.figure(figsize=(2 * panel_w + 1.0, n * panel_h + 3.2), layout="constrained")
+    grid = fig.add_gridspec(
+        n + 1, 3, width_ratios=[1, 1, 0.035], height_ratios=[panel_h] * n + [2.2]
+    )
+    axes = np.array([[fig.add_subplot(grid[r, c]) for c in range(2)] for r in range(n)])
+    labels = [f"porosity {float(ds.measured_porosity) * 100:.1f} % (measured)" for ds in cases]
+    mappable, label = draw_snapshots(axes, cases, "damage", labels=labels, times=times)
+    for r in range(n):
+        for c in range(2):
+            ax = axes[r, c]
+            if r < n - 1:
+                ax.set_xticklabels([])
+            else:
+                ax.set_xlabel("x (mm), deformed configuration")
+            if c > 0:
+                ax.set_yticklabels([])
+            else:
+                ax.set_ylabel("y (mm)")
+            ax.tick_params(labelsize=7)
+    cax = fig.add_subplot(grid[:n, 2])
+    fig.colorbar(mappable, cax=cax, label=label)
+    ax = fig.add_subplot(grid[n, :2])
+    numbers, claims = {}, []
+    c_l = float(cases[0].longitudinal_wave_speed)
+    for ds, colour, lab in zip(cases, ("k", "C3"), labels, strict=False):
+        front = front_depth(ds)
+        t = ds.snapshot_time.values
+        ax.plot(_ns(t), front * 1e3, "o-", color=colour, label=f"damage front, {lab}")
+        numbers[lab] = {"time_ns": list(_ns(t)), "front_mm": list(front * 1e3)}
+    tt = np.linspace(0, length / c_l, 20)
+    ax.plot(_ns(tt), c_l * tt * 1e3, color="grey", ls=":", label="elastic wave x = c_L t")
+    ax.set_xlabel("time since impact (ns)")
+    ax.set_ylabel("damage front (mm)")
+    ax.set_xscale("log")
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xticks(
+        [
+            t
+            for t in (10, 20, 50, 100, 200, 500, 1000, 2000)
+            if 0.8 * _ns(times[0]) <= t <= 1.25 * _ns(times[-1])
+        ]
+    )
+    ax.set_xlim(0.8 * _ns(times[0]), 1.25 * _ns(times[-1]))
+    ax.set_ylim(0, 1.05 * length * 1e3)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left")
+    fig.suptitle(
+        f"F2 damage maps over time (true-size particles, deformed), "
+        f"{float(cases[0].attrs['case.drive.velocity']):g} m/s\n{runs.scene()}",
+        fontsize=9,
+    )
+    path = _save(fig, out, "F2_damage_maps", plt)
+    for ds, lab in zip(cases, labels, strict=False):
+        front = np.array(numbers[lab]["front_mm"]) * 1e-3
+        t = ds.snapshot_time.values
+        behind = bool(
+            np.all(front <= c_l * t + 6 * float(ds.attrs["case.sample.particle_diameter"]))
+        )
+        grows = bool(np.all(np.diff(front) >= 0) and front[-1] > front[0])
+        claims.append(
+            Claim(
+                f"{lab}: the damage front moves into the sample behind the elastic wave",
+                behind and grows,
+                "front "
+                + ", ".join(f"{f * 1e3:.2f}" for f in front)
+                + " mm at "
+                + ", ".join(f"{x:.0f}" for x in _ns(t))
+                + " ns",
+            )
+        )
+    caption = (
+        "Damage of every target particle (broken / initial bonds) drawn as a disk of its "
+        "own diameter at its position at each time, dense (left) and porous (right); "
+        "below, the damage front (the far edge of the contiguous run of slabs from the "
+        "face with mean damage >= 0.5) against time, beside the elastic wave."
+    )
+    return Drawn("F2", str(path), caption, claims, numbers)
+
+
+# -- F3: void collapse against depth --------------------------------------------------------
+def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None = None):
+    vel = list(velocities or runs.values("velocity"))
+    por = [p for p in runs.values("porosity") if p > 0]
+    seeds = runs.values("seed")
+    colours = _colours(plt, len(por), "plasma")
+    fig, axes = plt.subplots(
+        1,
+        len(vel),
+        figsize=(3.3 * len(vel) + 0.6, 3.5),
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
+    numbers, claims = {}, []
+    ds0 = runs.items[0][1]
+    length = float(ds0.sample_length)
+    n_bins = 8
+    for j, v in enumerate(vel):
+        ax = axes[0, j]
+        for i, p in enumerate(por):
+            per_seed = []
+            for s_i, s in enumerate(seeds):
+                ds = runs.one(porosity=p, velocity=v, seed=s)
+                if ds is None or "void_state" not in ds:
+                    continue
+                x, coll, _, _ = void_states_by_depth(
+                    ds.void_depth.values, ds.void_state.values, length, n_bins
+                )
+                per_seed.append(coll)
+                ax.plot(
+                    x / length,
+                    coll,
+                    color=colours[i],
+                    lw=0.6,
+                    alpha=0.6,
+                    ls="",
+                    marker=SEED_MARKERS[s_i % 5],
+                    ms=2.5,
+                )
+            if not per_seed:
+                continue
+            arr = np.array(per_seed)
+            mean = np.nanmean(arr, axis=0)
+            ax.plot(x / length, mean, color=colours[i], lw=1.5, label=f"porosity {_pct(p)}")
+            if arr.shape[0] > 1:
+                ax.fill_between(
+                    x / length,
+                    np.nanmin(arr, 0),
+                    np.nanmax(arr, 0),
+                    color=colours[i],
+                    alpha=0.15,
+                    lw=0,
+                )
+            near = [
+                _share_in(ds, 0.0, 0.25 * length) for _, ds in runs.select(porosity=p, velocity=v)
+            ]
+            far = [
+                _share_in(ds, 0.5 * length, length) for _, ds in runs.select(porosity=p, velocity=v)
+            ]
+            far_intact = [
+                _share_in(ds, 0.5 * length, length, state=0)
+                for _, ds in runs.select(porosity=p, velocity=v)
+            ]
+            numbers[f"v{v:g}_p{p:g}"] = {
+                "near_quarter_collapsed": near,
+                "far_half_collapsed": far,
+                "far_half_intact": far_intact,
+            }
+        ax.set_title(f"impact velocity {v:g} m/s")
+        ax.set_xlabel("void depth / L")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("collapsed voids / voids at that depth")
+    axes[0, 0].legend(loc="upper right")
+    if len(seeds) > 1:
+        from matplotlib.lines import Line2D
+
+        handles = [
+            Line2D([], [], color="grey", ls="", marker=SEED_MARKERS[k % 5], ms=3, label=f"seed {s}")
+            for k, s in enumerate(seeds)
+        ]
+        handles.append(Line2D([], [], color="grey", lw=1.5, label="mean (band: range)"))
+        axes[0, -1].legend(handles=handles, loc="upper right")
+    fig.suptitle(
+        f"F3 void collapse against depth ({n_bins} bins of L/{n_bins})\n{runs.scene()}", fontsize=9
+    )
+    path = _save(fig, out, "F3_void_collapse", plt)
+    for n in numbers.values():
+        near, _ = _mean_sd(n["near_quarter_collapsed"])
+        far, _ = _mean_sd(n["far_half_collapsed"])
+        n["near_mean"], n["far_mean"] = near, far
+    v_paper = 600.0 if 600.0 in vel else vel[-1]
+    for p in por:
+        n = numbers.get(f"v{v_paper:g}_p{p:g}")
+        if not n:
+            continue
+        claims.append(
+            Claim(
+                f"{v_paper:g} m/s, porosity {_pct(p)}: the voids near the impact face collapse, "
+                "many in the far half do not",
+                bool(n["near_mean"] >= 0.8 and n["far_mean"] < n["near_mean"] - 0.3),
+                f"collapsed: first quarter {n['near_mean']:.2f}, far half {n['far_mean']:.2f} "
+                f"(mean of {len(n['near_quarter_collapsed'])} seeds)",
+            )
+        )
+    caption = (
+        "Share of the voids at each depth (8 bins) that collapsed (area below half), by "
+        "porosity; markers: seeds, line: their mean, band: their range; a panel per "
+        "impact velocity."
+    )
+    return Drawn("F3", str(path), caption, claims, numbers)
+
+
+def _share_in(ds, lo: float, hi: float, state: int = 2) -> float:
+    d = ds.void_depth.values
+    sel = (d >= lo) & (d < hi)
+    return float(np.mean(ds.void_state.values[sel] == state)) if sel.any() else math.nan
+
+
+# -- F4: damage profiles --------------------------------------------------------------------
+def figure_profiles(runs: Runs, out: Path, plt, velocity: float | None = None):
+    vels = runs.values("velocity")
+    v = velocity if velocity in vels else (600.0 if 600.0 in vels else vels[-1])
+    por = runs.values("porosity")
+    colours = _colours(plt, len(por), "viridis")
+    fig, (ax, bar) = plt.subplots(
+        2,
+        1,
+        figsize=(7.0, 5.4),
+        sharex=True,
+        gridspec_kw={"height_ratios": [3, 1.3]},
+        layout="constrained",
+    )
+    numbers = {}
+    length = float(runs.items[0][1].sample_length)
+    for i, p in enumerate(por):
+        found = runs.select(porosity=p, velocity=v)
+        if p == 0:
+            found = found[:1]
+        profiles = np.array([ds.damage_profile.values for _, ds in found])
+        depth = found[0][1].depth.values / length
+        mean = profiles.mean(0)
+        ax.plot(depth, mean, color=colours[i], lw=1.5, label=f"porosity {_pct(p)}")
+        if len(found) > 1:
+            ax.fill_between(
+                depth, profiles.min(0), profiles.max(0), color=colours[i], alpha=0.18, lw=0
+            )
+        dmg = [float(ds.damaged_depth) / length for _, ds in found]
+        shd = [float(ds.shielded_depth) / length for _, ds in found]
+        for s_i, (dd, sd) in enumerate(zip(dmg, shd, strict=True)):
+            yb = i + (s_i - (len(found) - 1) / 2) * 0.22
+            bar.plot([0, dd], [yb, yb], color="C3", lw=3, solid_capstyle="butt")
+            if np.isfinite(sd):
+                bar.plot([1 - sd, 1], [yb, yb], color="C2", lw=3, solid_capstyle="butt")
+        numbers[f"p{p:g}"] = {
+            "damaged_depth_over_L": dmg,
+            "shielded_depth_over_L": shd,
+            "rear_quarter_damage": [
+                float(np.mean(ds.damage_profile.values[ds.depth.values > 0.75 * length]))
+                for _, ds in found
+            ],
+            "seeds": [k["seed"] for k, _ in found],
+        }
+    ax.axhline(
+        float(runs.items[0][1].attrs["case.outputs.severe_damage"]),
+        color="grey",
+        ls="--",
+        lw=0.8,
+        label="severe damage (0.5)",
+    )
+    ax.axhline(2 / 3, color="grey", ls=":", lw=0.8, label="all +-30 deg bonds broken (2/3)")
+    ax.set_ylabel("damage at the end (broken / initial bonds)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="center left", ncol=1, framealpha=0.85)
+    ax.set_title(f"impact velocity {v:g} m/s; line: mean over seeds, band: their range")
+    bar.set_yticks(range(len(por)), [_pct(p) for p in por])
+    bar.set_ylabel("porosity")
+    bar.set_xlabel("depth below the impact face / L")
+    bar.set_xlim(0, 1)
+    bar.set_ylim(-0.6, len(por) - 0.4)
+    from matplotlib.lines import Line2D
+
+    bar.legend(
+        handles=[
+            Line2D([], [], color="C3", lw=3, label="damaged depth (from the face)"),
+            Line2D([], [], color="C2", lw=3, label="shielded depth (to the rear)"),
+        ],
+        loc="center",
+        fontsize=7,
+        ncol=2,
+        bbox_to_anchor=(0.5, 1.0),
+    )
+    bar.grid(alpha=0.3, axis="x")
+    fig.suptitle(
+        f"F4 damage profiles, damaged and shielded regions (one bar per seed)\n{runs.scene()}",
+        fontsize=9,
+    )
+    path = _save(fig, out, "F4_damage_profiles", plt)
+    claims = []
+    dense = numbers.get("p0")
+    for p in por:
+        if p == 0 or not dense:
+            continue
+        n = numbers[f"p{p:g}"]
+        rear, _ = _mean_sd(n["rear_quarter_damage"])
+        d_rear = dense["rear_quarter_damage"][0]
+        shd, _ = _mean_sd(n["shielded_depth_over_L"])
+        d_shd = dense["shielded_depth_over_L"][0]
+        claims.append(
+            Claim(
+                f"porosity {_pct(p)} at {v:g} m/s: the rear quarter is shielded (damage under a "
+                "quarter of the dense sample's, shielded depth over 3x the dense one's)",
+                bool(rear < 0.25 * d_rear and shd > 3 * np.nan_to_num(d_shd)),
+                f"rear-quarter damage {rear:.3f} vs dense {d_rear:.3f}; shielded depth / L "
+                f"{shd:.3f} vs dense {d_shd:.3f}",
+            )
+        )
+    caption = (
+        "Damage profile at the end against depth, by porosity, at one impact velocity "
+        "(mean and range over seeds); below, each seed's damaged depth (red, from the "
+        "face) and shielded depth (green, to the rear)."
+    )
+    return Drawn("F4", str(path), caption, claims, numbers)
+
+
+# -- F5: shielded depth against porosity and velocity ---------------------------------------
+def figure_shielding(runs: Runs, out: Path, plt):
+    por = runs.values("porosity")
+    vel = runs.values("velocity")
+    seeds = runs.values("seed")
+    colours = _colours(plt, len(vel), "inferno")
+    length = float(runs.items[0][1].sample_length)
+    fig, (ax, mp) = plt.subplots(
+        1, 2, figsize=(10.0, 3.9), gridspec_kw={"width_ratios": [1.25, 1]}, layout="constrained"
+    )
+    grid = np.full((len(vel), len(por)), np.nan)
+    none = np.zeros((len(vel), len(por)), bool)
+    numbers = {}
+    for j, v in enumerate(vel):
+        means = []
+        for i, p in enumerate(por):
+            found = runs.select(porosity=p, velocity=v)
+            vals = [float(ds.shielded_depth) / length for _, ds in found]
+            sev = [int(ds.severe_fracture) for _, ds in found]
+            for k, ds_seed in enumerate(found):
+                s_i = seeds.index(ds_seed[0]["seed"])
+                x = p + (s_i - (len(seeds) - 1) / 2) * 0.004 + (j - (len(vel) - 1) / 2) * 0.002
+                ax.plot(
+                    x,
+                    np.nan_to_num(vals[k], nan=-0.04),
+                    color=colours[j],
+                    ls="",
+                    marker=SEED_MARKERS[s_i % 5],
+                    ms=3.5,
+                    mfc="none" if sev[k] == 0 else None,
+                )
+            m, sd = _mean_sd(vals)
+            means.append(m)
+            grid[j, i] = m
+            none[j, i] = not any(sev)
+            numbers[f"v{v:g}_p{p:g}"] = {
+                "shielded_over_L": vals,
+                "severe_fracture": sev,
+                "mean": m,
+                "sd": sd,
+            }
+        ax.plot(por, np.array(means), color=colours[j], lw=1.3, label=f"{v:g} m/s")
+    ax.axhline(-0.04, color="lightgrey", lw=6, zorder=0)
+    ax.text(0.005, -0.04, "no severe fracture (NaN)", fontsize=6.5, va="center")
+    ax.set_xlabel("porosity")
+    ax.set_ylabel("shielded depth / L at the end")
+    ax.set_ylim(-0.07, 1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", title="impact velocity")
+    ax.set_title("markers: seeds (shapes), line: mean")
+    im = mp.imshow(
+        grid,
+        origin="lower",
+        aspect="auto",
+        cmap="Greens",
+        vmin=0,
+        vmax=max(0.3, float(np.nanmax(grid)) if np.isfinite(grid).any() else 0.3),
+    )
+    for j in range(len(vel)):
+        for i in range(len(por)):
+            text = "none\nsevere" if none[j, i] else f"{grid[j, i]:.2f}"
+            mp.text(i, j, text, ha="center", va="center", fontsize=7)
+    mp.set_xticks(range(len(por)), [_pct(p) for p in por])
+    mp.set_yticks(range(len(vel)), [f"{v:g}" for v in vel])
+    mp.set_xlabel("porosity")
+    mp.set_ylabel("impact velocity (m/s)")
+    mp.set_title("mean shielded depth / L over seeds")
+    fig.colorbar(im, ax=mp, label="shielded depth / L")
+    fig.suptitle(f"F5 where shielding happens\n{runs.scene()}", fontsize=9)
+    path = _save(fig, out, "F5_shielding_control", plt)
+    claims = []
+    for v in vel:
+        dense = numbers.get(f"v{v:g}_p0", {}).get("mean", math.nan)
+        best = max(
+            ((numbers[f"v{v:g}_p{p:g}"]["mean"], p) for p in por if p > 0),
+            key=lambda mp_: np.nan_to_num(mp_[0], nan=-1),
+        )
+        if np.isfinite(dense) and np.isfinite(best[0]):
+            claims.append(
+                Claim(
+                    f"{v:g} m/s: some porosity shields more of the sample than none does",
+                    bool(best[0] > dense + 0.05),
+                    f"dense {dense:.3f} L, best porosity {_pct(best[1])} {best[0]:.3f} L",
+                )
+            )
+    caption = (
+        "Left: shielded depth / L at the end against porosity, a colour per impact "
+        "velocity (markers: seeds; open markers at the bottom: no severe fracture "
+        "anywhere, so no shielding to measure). Right: the mean over seeds on the "
+        "porosity x velocity grid."
+    )
+    return Drawn("F5", str(path), caption, claims, numbers)
+
+
+# -- F6: x-t diagram and wave speeds --------------------------------------------------------
+def figure_waves(runs: Runs, out: Path, plt):
+    por = runs.values("porosity")
+    vel = runs.values("velocity")
+    seeds = runs.values("seed")
+    p_show = 0.1 if 0.1 in por else por[-1]
+    v_show = vel[-1]
+    ds = runs.one(porosity=p_show, velocity=v_show, seed=seeds[0])
+    fig, axes = plt.subplots(
+        1, 2, figsize=(10.5, 4.0), gridspec_kw={"width_ratios": [1.2, 1]}, layout="constrained"
+    )
+    ax = axes[0]
+    fronts = wave_fronts(ds)
+    length = float(ds.sample_length)
+    t = _ns(ds.time.values)
+    t_max = 3.0 * length / float(ds.longitudinal_wave_speed) * 1e9
+    keep = t <= t_max
+    mesh = ax.pcolormesh(
+        t[keep],
+        ds.probe.values * 1e3,
+        ds.probe_velocity.values[:, keep],
+        shading="nearest",
+        cmap="viridis",
+        rasterized=True,
+    )
+    fig.colorbar(mesh, ax=ax, label="probe x-velocity (m/s)")
+    ax.plot(_ns(fronts["elastic"]), fronts["depth"] * 1e3, "w.", ms=4, label="elastic arrival")
+    ax.plot(
+        _ns(fronts["deformation"]), fronts["depth"] * 1e3, "r.", ms=4, label="deformation arrival"
+    )
+    for key, colour, name in (
+        ("elastic_speed", "w", "elastic"),
+        ("deformation_speed", "r", "deformation"),
+    ):
+        c = fronts[key]
+        arr = fronts["elastic" if name == "elastic" else "deformation"]
+        near = fronts["depth"] <= (1.0 if name == "elastic" else 0.4) * length
+        ok = near & np.isfinite(arr)
+        if np.isfinite(c) and ok.sum() >= 3:
+            b = np.polyfit(arr[ok], fronts["depth"][ok], 1)
+            tt = np.linspace(arr[ok].min(), arr[ok].max(), 10)
+            ax.plot(
+                _ns(tt),
+                np.polyval(b, tt) * 1e3,
+                color=colour,
+                lw=1,
+                label=f"{name} fit: {c / 1e3:.2f} km/s",
+            )
+    ax.set_xlim(0, t_max)
+    ax.set_xlabel("time since impact (ns)")
+    ax.set_ylabel("probe depth (mm)")
+    ax.set_title(f"x-t: porosity {_pct(p_show)}, {v_show:g} m/s, seed {seeds[0]}")
+    ax.legend(loc="lower right", fontsize=6.5, framealpha=0.7)
+    ax = axes[1]
+    colours = _colours(plt, len(vel), "inferno")
+    numbers = {}
+    for j, v in enumerate(vel):
+        means, el_means = [], []
+        for p in por:
+            vals, el_vals = [], []
+            for _, d in runs.select(porosity=p, velocity=v):
+                f = wave_fronts(d)
+                vals.append(f["deformation_speed"])
+                el_vals.append(f["elastic_speed"])
+                numbers.setdefault(f"v{v:g}_p{p:g}", {"deformation": [], "elastic": []})
+                numbers[f"v{v:g}_p{p:g}"]["deformation"].append(f["deformation_speed"])
+                numbers[f"v{v:g}_p{p:g}"]["elastic"].append(f["elastic_speed"])
+            for s_i, val in enumerate(vals):
+                ax.plot(
+                    p + (j - 1.5) * 0.002,
+                    val / 1e3,
+                    color=colours[j],
+                    ls="",
+                    marker=SEED_MARKERS[s_i % 5],
+                    ms=3.5,
+                )
+            means.append(_mean_sd(vals)[0])
+            el_means.append(_mean_sd(el_vals)[0])
+        ax.plot(por, np.array(means) / 1e3, color=colours[j], lw=1.2, label=f"{v:g} m/s")
+        ax.plot(por, np.array(el_means) / 1e3, color=colours[j], lw=0.8, ls="--")
+    el = [x for n in numbers.values() for x in n["elastic"]]
+    ax.axhline(
+        float(ds.longitudinal_wave_speed) / 1e3,
+        color="grey",
+        ls=":",
+        lw=0.8,
+        label="c_L of the dense lattice",
+    )
+    ax.plot([], [], color="grey", lw=0.8, ls="--", label="elastic front (mean over seeds)")
+    ax.set_xlabel("porosity")
+    ax.set_ylabel("wave speed (km/s)")
+    ax.set_title("solid: deformation wave (fit over depth <= 0.4 L, markers: seeds)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower left", title="impact velocity", ncol=2)
+    fig.suptitle(f"F6 elastic and deformation waves\n{runs.scene()}", fontsize=9)
+    path = _save(fig, out, "F6_waves", plt)
+    claims = []
+    for v in vel:
+        d0 = _mean_sd(numbers.get(f"v{v:g}_p0", {}).get("deformation", []))[0]
+        for p in por:
+            if p == 0:
+                continue
+            n = numbers.get(f"v{v:g}_p{p:g}")
+            if not n:
+                continue
+            cd, _ = _mean_sd(n["deformation"])
+            ce, _ = _mean_sd(n["elastic"])
+            n["deformation_mean"], n["elastic_mean"] = cd, ce
+            if v == vel[-1]:
+                claims.append(
+                    Claim(
+                        f"porosity {_pct(p)}, {v:g} m/s: the deformation wave is slower than the "
+                        "elastic wave",
+                        bool(cd < 0.9 * ce),
+                        f"deformation {cd / 1e3:.2f} km/s, elastic {ce / 1e3:.2f} km/s "
+                        f"(dense deformation {d0 / 1e3:.2f} km/s)",
+                    )
+                )
+    numbers["elastic_all"] = el
+    caption = (
+        "Left: probe x-velocity over depth and time in one porous case, with each "
+        "probe's elastic and deformation arrivals and the fitted fronts. Right: the "
+        "deformation-wave speed against porosity, a colour per impact velocity, markers "
+        "the seeds."
+    )
+    return Drawn("F6", str(path), caption, claims, numbers)
+
+
+# -- F7: HEL against porosity ---------------------------------------------------------------
+def figure_hel(runs: Runs, out: Path, plt):
+    por = runs.values("porosity")
+    vel = runs.values("velocity")
+    seeds = runs.values("seed")
+    colours = _colours(plt, len(vel), "inferno")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+    numbers = {}
+    for j, v in enumerate(vel):
+        xs, ys = [], []
+        for p in por:
+            vals = []
+            for k, d in runs.select(porosity=p, velocity=v):
+                pre = precursor(d)
+                vals.append(pre["hel"])
+                numbers.setdefault(f"v{v:g}_p{p:g}", []).append(
+                    {
+                        "seed": k["seed"],
+                        "hel_gpa": pre["hel"] / 1e9,
+                        "precursor_m_s": pre["level"],
+                        "why": pre["why"],
+                        "porosity": float(d.measured_porosity),
+                    }
+                )
+                s_i = seeds.index(k["seed"])
+                if np.isfinite(pre["hel"]):
+                    ax.plot(
+                        float(d.measured_porosity),
+                        pre["hel"] / 1e9,
+                        color=colours[j],
+                        ls="",
+                        marker=SEED_MARKERS[s_i % 5],
+                        ms=4,
+                    )
+            m, _ = _mean_sd(vals)
+            xs.append(p)
+            ys.append(m)
+        n_el = sum(
+            not np.isfinite(e["hel_gpa"])
+            for k, es in numbers.items()
+            if k.startswith(f"v{v:g}_")
+            for e in es
+        )
+        n_all = sum(len(es) for k, es in numbers.items() if k.startswith(f"v{v:g}_"))
+        extra = f" ({n_el} of {n_all} records elastic: no HEL)" if n_el else ""
+        ax.plot(
+            xs, np.array(ys) / 1e9, color=colours[j], lw=1.1, label=f"lsmstudy, {v:g} m/s{extra}"
+        )
+    for p, hel, err in AHRENS_1968:
+        ax.errorbar(
+            p,
+            hel / 1e9,
+            yerr=err / 1e9,
+            color="C0",
+            marker="*",
+            ms=10,
+            capsize=3,
+            ls="",
+            label="Ahrens et al. 1968 (alumina)" if p == 0 else None,
+        )
+    ds0 = runs.items[0][1]
+    sp_eps = _shear_failure_stress(ds0)
+    ax.axhline(
+        sp_eps / 1e9,
+        color="grey",
+        ls=":",
+        lw=0.9,
+        label=f"lattice shear-failure stress rho c_L^2 eps* ({sp_eps / 1e9:.1f} GPa)",
+    )
+    ax.set_xlabel("porosity (measured)")
+    ax.set_ylabel("HEL from the free-surface precursor (GPa)")
+    ax.set_ylim(0, 14)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_title(f"F7 elastic precursor (HEL) against porosity\n{runs.scene()}", fontsize=8)
+    path = _save(fig, out, "F7_hel", plt)
+    claims = []
+    dense = [e["hel_gpa"] for k, es in numbers.items() if k.endswith("_p0") for e in es]
+    porous = [e["hel_gpa"] for k, es in numbers.items() if not k.endswith("_p0") for e in es]
+    d_m, _ = _mean_sd(dense)
+    p_m, _ = _mean_sd(porous)
+    claims.append(
+        Claim(
+            "the precursor (HEL) falls with porosity, as in Ahrens 1968 (11.2 -> 8.3 GPa at 4 %)",
+            bool(np.isfinite(d_m) and np.isfinite(p_m) and p_m < d_m),
+            f"dense mean {d_m:.2f} GPa, porous mean {p_m:.2f} GPa",
+        )
+    )
+    caption = (
+        "The Hugoniot elastic limit read from the free-surface precursor "
+        "(rho_0 U_e u_fs / 2 at the precursor level), against measured porosity, a "
+        "colour per impact velocity (markers: seeds; elastic records give none), beside "
+        "Ahrens, Gust and Royce (1968) and the lattice's shear-failure stress."
+    )
+    return Drawn("F7", str(path), caption, claims, numbers)
+
+
+def _shear_failure_stress(ds) -> float:
+    """rho c_L^2 eps*, eps* = sqrt(2 E_b / k_s) / (0.433 d) (MODEL.md section 4)."""
+    e_b = float(ds.attrs["used.fracture.bond_energy"])
+    k_s = float(ds.attrs["used.springs.shear_stiffness"])
+    d = float(ds.attrs["case.sample.particle_diameter"])
+    eps = math.sqrt(2 * e_b / k_s) / (math.sin(math.pi / 6) * math.cos(math.pi / 6) * d)
+    rho = float(ds.attrs["used.material.density"])
+    return rho * float(ds.longitudinal_wave_speed) ** 2 * eps
+
+
+# -- F8: energy partition -------------------------------------------------------------------
+def figure_energy(runs: Runs, out: Path, plt):
+    por = runs.values("porosity")
+    vel = runs.values("velocity")
+    show = [v for v in vel if v in (600.0, vel[-1])] or vel[-1:]
+    fig, axes = plt.subplots(
+        1,
+        len(show),
+        figsize=(4.6 * len(show) + 0.8, 3.8),
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
+    numbers = {}
+    for j, v in enumerate(show):
+        ax = axes[0, j]
+        bottom = np.zeros(len(por))
+        parts = {
+            p: [energy_partition(d) for _, d in runs.select(porosity=p, velocity=v)] for p in por
+        }
+        for name, label, colour in ENERGY_TERMS:
+            means = np.array([np.mean([e[name] for e in parts[p]]) for p in por])
+            sds = np.array([np.std([e[name] for e in parts[p]]) for p in por])
+            if np.all(np.abs(means) < 1e-4):
+                continue
+            ax.bar(
+                range(len(por)),
+                means,
+                bottom=bottom,
+                color=colour,
+                label=label,
+                width=0.7,
+                yerr=sds,
+                error_kw={"lw": 0.7, "capsize": 2},
+            )
+            bottom += means
+        for p in por:
+            numbers[f"v{v:g}_p{p:g}"] = {
+                k: float(np.mean([e[k] for e in parts[p]])) for k in parts[p][0]
+            }
+            numbers[f"v{v:g}_p{p:g}"]["n_seeds"] = len(parts[p])
+        ax.set_xticks(range(len(por)), [_pct(p) for p in por])
+        ax.set_xlabel("porosity")
+        ax.set_title(f"impact velocity {v:g} m/s")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].set_ylabel("share of the impact energy at the end")
+    axes[0, -1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.suptitle(
+        f"F8 energy partition at the end (bars: mean over seeds, whiskers: s.d.)\n{runs.scene()}",
+        fontsize=9,
+    )
+    path = _save(fig, out, "F8_energy", plt)
+    claims = []
+    v = show[0]
+    dense = numbers.get(f"v{v:g}_p0")
+    for p in por:
+        n = numbers.get(f"v{v:g}_p{p:g}")
+        if p == 0 or not n or not dense:
+            continue
+        diss = n["fracture_energy"] + n["friction_energy"]
+        d_diss = dense["fracture_energy"] + dense["friction_energy"]
+        claims.append(
+            Claim(
+                f"{v:g} m/s, porosity {_pct(p)}: the porous sample dissipates more of the impact "
+                "energy (fracture and friction) than the dense one",
+                bool(diss > d_diss),
+                f"dissipated {diss:.3f} vs dense {d_diss:.3f} (fracture {n['fracture_energy']:.3f}"
+                f", friction {n['friction_energy']:.3f})",
+            )
+        )
+    caption = (
+        "Where the impact energy is at the end, as a share of the flyer's kinetic "
+        "energy: fracture, friction, kinetic and strain energy, by porosity (mean over "
+        "seeds, whiskers one s.d.)."
+    )
+    return Drawn("F8", str(path), caption, claims, numbers)
+
+
+FIGURES = {
+    "F1": ("waves", figure_records),
+    "F2": ("snapshots", figure_snapshots),
+    "F3": ("shielding", figure_voids),
+    "F4": ("shielding", figure_profiles),
+    "F5": ("shielding", figure_shielding),
+    "F6": ("waves", figure_waves),
+    "F7": ("waves", figure_hel),
+    "F8": ("shielding", figure_energy),
+}
+
+
+# -- driver ---------------------------------------------------------------------------------
+def load_studies(quick: bool, output: Path | None = None) -> dict:
+    """The paper's studies (``quick``: the small versions); ``output`` moves their results."""
+    from .study import load_study
+
+    folder = STUDY_DIR / "quick" if quick else STUDY_DIR
+    studies = {}
+    for name in STUDIES:
+        study = load_study(folder / f"{name}.toml")
+        if output is not None:
+            study.output = Path(output) / name
+        studies[name] = study
+    return studies
+
+
+def run(studies: dict, workers: int | None = None, echo=print) -> dict:
+    """Run what is missing of each study (resumable); returns wall seconds per study."""
+    from .runner import run_study
+
+    wall = {}
+    for name, study in studies.items():
+        t0 = time.perf_counter()
+        summary = run_study(study, workers=workers, echo=echo)
+        wall[name] = time.perf_counter() - t0
+        if summary.failed:
+            echo(f"{name}: {len(summary.failed)} cases failed (see {study.cases_dir})")
+    return wall
+
+
+def draw(studies: dict, out: Path, names: Sequence[str] = tuple(FIGURES), echo=print) -> list:
+    """Draw the named figures into ``out`` from the studies' case files."""
+    plt = _plt()
+    out.mkdir(parents=True, exist_ok=True)
+    runs = {}
+    drawn = []
+    for name in names:
+        study_name, fn = FIGURES[name]
+        if study_name not in runs:
+            runs[study_name] = Runs(studies[study_name])
+        r = runs[study_name]
+        if not r.items:
+            echo(f"{name}: no finished case in {studies[study_name].output}; not drawn")
+            continue
+        d = fn(r, out, plt)
+        if d is None:
+            echo(f"{name}: the case files of {study_name} hold nothing to draw it from; not drawn")
+            continue
+        drawn.append(d)
+        held = [c.held for c in d.claims]
+        echo(
+            f"{name}: {Path(d.path).name}; claims held {sum(bool(h) for h in held)} of {len(held)}"
+        )
+    return drawn
+
+
+def write_summary(drawn: list, out: Path, meta: dict) -> Path:
+    """figures.json (every number) and figures.md (claims and captions) beside the PNGs."""
+
+    def clean(x):
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, float | np.floating):
+            return None if not np.isfinite(x) else round(float(x), 6)
+        if isinstance(x, np.integer):
+            return int(x)
+        return x
+
+    (out / "figures.json").write_text(
+        json.dumps(clean({"meta": meta, "figures": [asdict(d) for d in drawn]}), indent=1)
+    )
+    lines = [f"# Figures ({meta.get('kind', '')})", ""]
+    for d in drawn:
+        lines += [f"## {d.name}: {Path(d.path).name}", "", d.caption, ""]
+        for c in d.claims:
+            mark = {True: "held", False: "NOT held", None: "not checked"}[c.held]
+            lines.append(f"- {mark}: {c.text} ({c.measured})")
+        lines.append("")
+    path = out / "figures.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m lsmstudy.figures",
+        description="Run the paper's studies (resumable) and draw its figures F1-F8.",
+    )
+    parser.add_argument("what", choices=["all", "run", "draw"], help="run and draw, or one")
+    parser.add_argument("--quick", action="store_true", help="the small versions (< 3 min)")
+    parser.add_argument("--figures", default=",".join(FIGURES), help="e.g. F1,F3")
+    parser.add_argument("--workers", type=int, default=None, help="dask workers (default: cores)")
+    parser.add_argument("--results", type=Path, default=None, help="move the studies' results")
+    parser.add_argument("--out", type=Path, default=None, help="where the PNGs go")
+    args = parser.parse_args(argv)
+    studies = load_studies(args.quick, args.results)
+    out = args.out or (QUICK_FIGURES if args.quick else DOC_FIGURES)
+    t0 = time.perf_counter()
+    wall = run(studies, args.workers) if args.what in ("all", "run") else {}
+    t_run = time.perf_counter() - t0
+    if args.what == "run":
+        return 0
+    names = [n.strip() for n in args.figures.split(",") if n.strip()]
+    unknown = [n for n in names if n not in FIGURES]
+    if unknown:
+        parser.error(f"unknown figure {unknown[0]!r}; known: {', '.join(FIGURES)}")
+    drawn = draw(studies, out, names)
+    meta = {
+        "kind": "quick" if args.quick else "full",
+        "run_seconds": wall,
+        "draw_seconds": time.perf_counter() - t0 - t_run,
+        "studies": {n: str(s.path.relative_to(REPO)) for n, s in studies.items()},
+    }
+    write_summary(drawn, out, meta)
+    print(f"run {t_run:.0f} s, draw {meta['draw_seconds']:.0f} s; figures in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

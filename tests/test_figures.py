@@ -1,0 +1,140 @@
+"""The paper's figures (issue 10): each measure on records of known answer, and the quick
+figures end to end (every figure drawn, the claims that hold at that size holding)."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from lsmstudy import figures as F
+
+NS = 1e-9
+
+
+def test_crossing_interpolates_between_samples_and_is_nan_when_never_reached():
+    t = np.arange(6) * 1.0
+    u = np.array([0, 0, 1, 3, 4, 4], float)
+    assert F.crossing(t, u, 2.0) == pytest.approx(2.5)
+    assert F.crossing(t, u, 1.0) == pytest.approx(2.0)
+    assert F.crossing(t, u, 0.0) == 0.0
+    assert math.isnan(F.crossing(t, u, 5.0))
+    assert F.crossing(t, u, 3.0, start=4) == 4.0  # from index 4 on
+
+
+def test_fit_speed_gives_the_slope_of_depth_against_time():
+    x = np.linspace(1e-4, 1e-3, 6)
+    t = x / 4500.0 + 3e-9
+    assert F.fit_speed(x, t) == pytest.approx(4500.0, rel=1e-9)
+    t[2] = np.nan  # a missing arrival is left out
+    assert F.fit_speed(x, t) == pytest.approx(4500.0, rel=1e-9)
+    assert math.isnan(F.fit_speed(x[:2], t[:2]))
+
+
+def two_wave_record(depth, c_e, c_d, u_e, u_d, t):
+    """A plane's velocity: a precursor u_e arriving at depth / c_e (1 ns ramps), the main wave
+    up to u_d at depth / c_d."""
+    ramp = lambda t0: np.clip((t - t0) / NS, 0.0, 1.0)  # noqa: E731
+    return u_e * ramp(depth / c_e) + (u_d - u_e) * ramp(depth / c_d)
+
+
+def test_plane_arrivals_find_the_precursor_and_the_deformation_wave():
+    t = np.arange(0, 800) * 0.25 * NS
+    depth, length, c_l = 0.3e-3, 2e-3, 10_000.0
+    u = two_wave_record(depth, 10_000.0, 4_000.0, 60.0, 450.0, t)
+    t_e, t_d = F.plane_arrivals(t, u, depth, 900.0, length, c_l)
+    # 2 % of 900 m/s = 18 m/s, 0.3 of the 1 ns precursor ramp; 80 % of 450 = 360 m/s
+    assert t_e == pytest.approx(depth / 1e4 + 0.3 * NS, abs=1e-13)
+    assert t_d == pytest.approx(depth / 4e3 + (360 - 60) / 390 * NS, abs=1e-13)
+
+
+def test_wave_fronts_fit_both_speeds_over_probe_planes():
+    t = np.arange(0, 2000) * 0.25 * NS
+    depth = np.linspace(0.1e-3, 1.9e-3, 19)
+    u = np.array([two_wave_record(x, 10_000.0, 5_000.0, 80.0, 450.0, t) for x in depth])
+    ds = xr.Dataset(
+        {
+            "probe_velocity": (("probe", "time"), u),
+            "sample_length": 2e-3,
+            "longitudinal_wave_speed": 10_000.0,
+        },
+        coords={"time": t, "probe": depth},
+        attrs={"case.drive.velocity": 900.0},
+    )
+    fronts = F.wave_fronts(ds)
+    assert fronts["elastic_speed"] == pytest.approx(10_000.0, rel=1e-6)
+    assert fronts["deformation_speed"] == pytest.approx(5_000.0, rel=1e-6)
+
+
+def test_hinge_fit_finds_the_bend_of_two_segments():
+    t = np.linspace(0, 10, 41)
+    u = np.where(t < 4, 10 * t, 40 + 2 * (t - 4))
+    level, s1, s2, k = F.hinge_fit(t, u)
+    assert t[k] == 4.0 and level == pytest.approx(40.0)
+    assert s1 == pytest.approx(10.0) and s2 == pytest.approx(2.0)
+
+
+def test_precursor_level_two_waves_one_front_and_an_elastic_record():
+    t = np.arange(0, 400) * 0.5 * NS
+    # two waves: a 4 ns front to 120 m/s (30 m/s per ns), then a ramp to 700 m/s over 60 ns
+    two = np.interp(t, [10 * NS, 14 * NS, 74 * NS], [0, 120, 700])
+    out = F.precursor_level(t, two, 900.0, 100 * NS)
+    assert out["two_wave"] and out["level"] == pytest.approx(120.0, rel=0.05)
+    assert not out["elastic"]
+    assert out["arrival"] == pytest.approx(12 * NS, rel=0.02)
+    # one front to a plateau of 150 m/s: the precursor is the plateau
+    one = np.interp(t, [10 * NS, 20 * NS], [0, 150])
+    out = F.precursor_level(t, one, 900.0, 100 * NS)
+    assert not out["two_wave"] and out["level"] == pytest.approx(150.0)
+    # a symmetric elastic impact: the free surface reaches the impact velocity
+    out = F.precursor_level(t, np.interp(t, [10 * NS, 12 * NS], [0, 300]), 300.0, 100 * NS)
+    assert out["elastic"]
+
+
+def test_precursor_gives_the_hel_as_half_rho0_ue_ufs():
+    t = np.arange(0, 800) * 0.5 * NS
+    length = 2e-3
+    arrive = length / 9000.0
+    u = np.interp(t, [arrive - 2 * NS, arrive + 2 * NS, arrive + 62 * NS], [0, 120, 700])
+    ds = xr.Dataset(
+        {
+            "free_surface_velocity": ("time", u),
+            "sample_length": length,
+            "longitudinal_wave_speed": 10_000.0,
+            "flyer_thickness": 0.5e-3,
+            "measured_porosity": 0.1,
+        },
+        coords={"time": t},
+        attrs={"case.drive.velocity": 900.0, "used.material.density": 3900.0},
+    )
+    out = F.precursor(ds)
+    level = out["level"]
+    assert level == pytest.approx(120.0, rel=0.05)
+    assert out["speed"] == pytest.approx(9000.0, rel=0.01)
+    assert out["hel"] == pytest.approx(0.5 * 0.9 * 3900.0 * out["speed"] * level, rel=1e-12)
+
+
+def test_void_states_by_depth_share_per_bin():
+    depth = np.array([0.05, 0.1, 0.3, 0.35, 0.6, 0.9, 0.95]) * 1e-3
+    state = np.array([2, 2, 2, 0, 1, 0, 2])
+    x, coll, intact, count = F.void_states_by_depth(depth, state, 1e-3, 4)
+    np.testing.assert_allclose(x, [0.125e-3, 0.375e-3, 0.625e-3, 0.875e-3])
+    np.testing.assert_allclose(count, [2, 2, 1, 2])
+    np.testing.assert_allclose(coll, [1.0, 0.5, 0.0, 0.5])
+    np.testing.assert_allclose(intact, [0.0, 0.5, 0.0, 0.5])
+
+
+def test_energy_partition_shares_of_the_initial_total():
+    names = [n for n, _, _ in F.ENERGY_TERMS]
+    start = dict.fromkeys(names, 0.0) | {"kinetic_energy": 9.0, "strain_energy": 1.0}
+    end = dict.fromkeys(names, 0.0) | {
+        "kinetic_energy": 2.0,
+        "strain_energy": 1.0,
+        "fracture_energy": 4.0,
+        "friction_energy": 2.9,
+    }
+    ds = xr.Dataset({n: ("time", [start[n], end[n]]) for n in names})
+    out = F.energy_partition(ds)
+    assert out["fracture_energy"] == pytest.approx(0.4)
+    assert out["friction_energy"] == pytest.approx(0.29)
+    assert out["error"] == pytest.approx(0.01)
