@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv demo test test-fast lint bench clean keys figures figures-quick
+.PHONY: venv demo test test-fast lint bench clean keys figures figures-quick accuracy
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,14 @@ lint: $(STAMP)
 # the key tables of README.md and docs/study-file.md, from lsmstudy.case.SCHEMA (rerun after a key changes)
 keys: $(STAMP)
 	$(BIN)/python -m lsmstudy.keys
+
+# docs/accuracy.md and its plots from scratch (issue 9): the four convergence studies on a local
+# cluster (one worker per core), their reports, then the document (about 30 min on 2 cores)
+ACCURACY := $(addprefix studies/accuracy/,dense-300.toml dense-600.toml porous-300.toml porous-600.toml)
+accuracy: $(STAMP)
+	rm -rf studies/accuracy/results docs/accuracy
+	$(BIN)/lsmstudy converge $(ACCURACY)
+	$(BIN)/python -m lsmstudy.converge document studies/accuracy/accuracy.md.in docs/accuracy.md $(ACCURACY)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/kernel.py
