@@ -49,6 +49,7 @@ Examples:
   lsmstudy report studies/quick.toml    figures, report.md and the table
   lsmstudy show studies/quick.toml --case 3f2a
   lsmstudy prune studies/quick.toml --yes
+  lsmstudy converge studies/accuracy/dense-300.toml   the speed-accuracy table
 
 {EXIT_CODES}
 """
@@ -334,6 +335,100 @@ def run_command(
         typer.echo("interrupted: finished cases are kept; run again to resume")
         raise typer.Exit(130)
     if summary.failed:
+        raise typer.Exit(1)
+
+
+@app.command(
+    "converge",
+    epilog="\b\nExamples:\n  lsmstudy converge studies/accuracy/dense-300.toml --plan\n"
+    "  lsmstudy converge studies/accuracy/*.toml --workers 2\n"
+    "  lsmstudy converge studies/accuracy/porous-600.toml --report-only\n\n" + EXIT_CODES,
+)
+def converge_command(
+    files: Annotated[list[Path], typer.Argument(help="convergence files (TOML with [converge])")],
+    plan_only: Annotated[
+        bool, typer.Option("--plan", help="list the levers' cases and their cost; run nothing")
+    ] = False,
+    report_only: Annotated[
+        bool, typer.Option("--report-only", help="the report from the finished cases alone")
+    ] = False,
+    workers: Annotated[
+        int, typer.Option(min=0, help="local worker processes (0: one per core)")
+    ] = 0,
+    threads: Annotated[
+        int, typer.Option(min=0, help="numba threads per case (0: the cores left per worker)")
+    ] = 0,
+    output: Annotated[
+        Path | None,
+        typer.Option("--output", "-o", help="report folder (default: <results>/converge)"),
+    ] = None,
+) -> None:
+    """Measure the speed-accuracy trade of a base scene: run each lever's cases (resumable,
+    on the platform of 'run'), then the table, plots and recommendation (issue 9)."""
+    from .converge import ConvergeError, costs_of, load_plan, report, run_plan
+    from .provenance import case_states, failure_line, ownership
+    from .runner import StudyBusy
+    from .study import plural
+
+    failed_any = False
+    for path in files:
+        try:
+            plan = load_plan(path)
+            costs = costs_of(plan)
+        except ConvergeError as exc:
+            _fail(str(exc))
+        study = plan.study
+        if plan_only:
+            states = case_states(study)
+            groups = {}
+            for r in plan.runs:
+                groups.setdefault(r.group, []).append(r)
+            for g, runs in groups.items():
+                est = sum(costs[r.case_id] for r in runs)
+                levels = "; ".join(
+                    ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in r.level)
+                    for r in runs
+                )
+                typer.echo(f"{g}: {len(runs)} runs ({levels}); about {_seconds(est)} of one core")
+            left = [c for c in study.cases if states[c.id] != "done"]
+            total = sum(costs[c.id] for c in left)
+            typer.echo(
+                f"{path}: {plural(len(study.cases), 'case')}, {len(left)} to run, about "
+                f"{_seconds(total)} of one core; results in {study.cases_dir}"
+            )
+            continue
+        if not report_only:
+            state, rec = ownership(study)
+            if state == "foreign":
+                _fail(
+                    f"{path}: {study.output} holds the results of another study file "
+                    f"({rec.get('study_file')}); give this file its own [study] name or output",
+                    5,
+                )
+            try:
+                summary = run_plan(
+                    plan, workers=workers or None, threads=threads or None, echo=typer.echo
+                )
+            except StudyBusy as exc:
+                _fail(f"{path}: {exc}", 4)
+            except OSError as exc:
+                _os_error(exc, f"{path}: cannot write the results in {study.output}")
+            typer.echo(
+                f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
+                f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
+            )
+            for cid in summary.failed:
+                status, first = failure_line(study, cid)
+                typer.echo(f"  failed {cid} ({status}): {first}")
+            failed_any |= bool(summary.failed)
+            if summary.interrupted:
+                typer.echo("interrupted: finished cases are kept; run again to resume")
+                raise typer.Exit(130)
+        try:
+            report(plan, output if len(files) == 1 else None, echo=typer.echo)
+        except OSError as exc:
+            _os_error(exc, f"{path}: cannot write the report")
+    if failed_any:
         raise typer.Exit(1)
 
 
