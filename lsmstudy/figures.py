@@ -68,12 +68,16 @@ def crossing(t: np.ndarray, u: np.ndarray, level: float, start: int = 0) -> floa
     return float(t[k - 1] + f * (t[k] - t[k - 1]))
 
 
-def fit_speed(depth: np.ndarray, arrival: np.ndarray) -> float:
-    """Least-squares slope of depth against arrival time (m/s); NaN with fewer than 3 points."""
+def fit_speed(depth: np.ndarray, arrival: np.ndarray, min_r2: float = 0.9) -> float:
+    """Least-squares slope of depth against arrival time (m/s); NaN with fewer than 3 points,
+    or where the arrivals are not a front: a slope <= 0 or a fit of R^2 below ``min_r2``."""
     ok = np.isfinite(depth) & np.isfinite(arrival)
     if ok.sum() < 3 or np.ptp(arrival[ok]) <= 0:
         return math.nan
-    return float(np.polyfit(arrival[ok], depth[ok], 1)[0])
+    t, x = arrival[ok], depth[ok]
+    slope, icpt = np.polyfit(t, x, 1)
+    r2 = 1.0 - np.sum((x - (slope * t + icpt)) ** 2) / max(np.sum((x - x.mean()) ** 2), 1e-300)
+    return float(slope) if slope > 0 and r2 >= min_r2 else math.nan
 
 
 def plane_arrivals(
@@ -353,7 +357,7 @@ def figure_records(runs: Runs, out: Path, plt, velocities: Sequence[float] | Non
                     "rise_10_90_ns": _rise_time(ds) * 1e9,
                 }
                 t_end = max(
-                    t_end, 3.0 * float(ds.sample_length) / float(ds.longitudinal_wave_speed)
+                    t_end, 4.0 * float(ds.sample_length) / float(ds.longitudinal_wave_speed)
                 )
         ds0 = runs.items[0][1]
         arrival = float(ds0.sample_length) / float(ds0.longitudinal_wave_speed) * 1e9
@@ -363,16 +367,14 @@ def figure_records(runs: Runs, out: Path, plt, velocities: Sequence[float] | Non
         ax.set_ylabel("free-surface velocity (m/s)")
         ax.set_title(f"impact velocity {v:g} m/s")
         ax.grid(alpha=0.3)
-        if j == 0:
-            ax.legend(loc="upper left", ncol=1)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
     if len(seeds) > 1:
         from matplotlib.lines import Line2D
 
-        handles = [
-            Line2D([], [], color="grey", ls=SEED_STYLES[k % 4], label=f"seed {s}")
-            for k, s in enumerate(seeds)
-        ]
-        axes[0, -1].legend(handles=handles, loc="upper right", title="porous samples")
+        for k, s in enumerate(seeds):
+            handles.append(Line2D([], [], color="grey", ls=SEED_STYLES[k % 4]))
+            labels.append(f"seed {s}" + (" (porous)" if k == 0 else ""))
+    fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 9))
     fig.suptitle(f"F1 free-surface velocity, dense and porous\n{runs.scene()}", fontsize=9)
     path = _save(fig, out, "F1_free_surface", plt)
     # the claim: a porous record shows the precursor well before its main rise, a dense one
@@ -579,7 +581,7 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("collapsed voids / voids at that depth")
-    axes[0, 0].legend(loc="upper right")
+    axes[0, 0].legend(loc="lower left")
     if len(seeds) > 1:
         from matplotlib.lines import Line2D
 
@@ -588,7 +590,7 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
             for k, s in enumerate(seeds)
         ]
         handles.append(Line2D([], [], color="grey", lw=1.5, label="mean (band: range)"))
-        axes[0, -1].legend(handles=handles, loc="upper right")
+        axes[0, -1].legend(handles=handles, loc="lower left")
     fig.suptitle(
         f"F3 void collapse against depth ({n_bins} bins of L/{n_bins})\n{runs.scene()}", fontsize=9
     )
@@ -778,7 +780,8 @@ def figure_shielding(runs: Runs, out: Path, plt):
     ax.text(0.005, -0.04, "no severe fracture (NaN)", fontsize=6.5, va="center")
     ax.set_xlabel("porosity")
     ax.set_ylabel("shielded depth / L at the end")
-    ax.set_ylim(-0.07, 1.0)
+    top = np.nanmax([x for n in numbers.values() for x in n["shielded_over_L"]] + [0.2])
+    ax.set_ylim(-0.07, 1.12 * top)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", title="impact velocity")
     ax.set_title("markers: seeds (shapes), line: mean")
@@ -793,7 +796,10 @@ def figure_shielding(runs: Runs, out: Path, plt):
     for j in range(len(vel)):
         for i in range(len(por)):
             text = "none\nsevere" if none[j, i] else f"{grid[j, i]:.2f}"
-            mp.text(i, j, text, ha="center", va="center", fontsize=7)
+            dark = np.isfinite(grid[j, i]) and grid[j, i] > 0.6 * im.norm.vmax
+            mp.text(
+                i, j, text, ha="center", va="center", fontsize=7, color="white" if dark else "black"
+            )
     mp.set_xticks(range(len(por)), [_pct(p) for p in por])
     mp.set_yticks(range(len(vel)), [f"{v:g}" for v in vel])
     mp.set_xlabel("porosity")
@@ -939,7 +945,7 @@ def figure_waves(runs: Runs, out: Path, plt):
                     Claim(
                         f"porosity {_pct(p)}, {v:g} m/s: the deformation wave is slower than the "
                         "elastic wave",
-                        bool(cd < 0.9 * ce),
+                        bool(cd < 0.9 * ce) if np.isfinite(cd) and np.isfinite(ce) else None,
                         f"deformation {cd / 1e3:.2f} km/s, elastic {ce / 1e3:.2f} km/s "
                         f"(dense deformation {d0 / 1e3:.2f} km/s)",
                     )
@@ -955,13 +961,28 @@ def figure_waves(runs: Runs, out: Path, plt):
 
 
 # -- F7: HEL against porosity ---------------------------------------------------------------
+LIMIT_SPREAD = 1.25  # largest max / min of the precursor stress over drives for an elastic limit
+
+
+def elastic_limit(by_velocity: dict) -> float:
+    """The elastic limit from precursor stresses at several impact velocities ({v: [Pa, ...]},
+    NaN for an elastic record): their mean where the per-velocity means of the non-elastic
+    records agree within LIMIT_SPREAD (max / min), at two velocities at least; NaN where the
+    precursor still grows with the drive (no limit reached)."""
+    means = [np.mean(v) for v in by_velocity.values() if np.all(np.isfinite(v)) and len(v)]
+    if len(means) < 2 or min(means) <= 0 or max(means) / min(means) > LIMIT_SPREAD:
+        return math.nan
+    return float(np.mean(means))
+
+
 def figure_hel(runs: Runs, out: Path, plt):
     por = runs.values("porosity")
     vel = runs.values("velocity")
     seeds = runs.values("seed")
     colours = _colours(plt, len(vel), "inferno")
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+    fig, ax = plt.subplots(figsize=(6.8, 4.4), layout="constrained")
     numbers = {}
+    stress = {p: {} for p in por}
     for j, v in enumerate(vel):
         xs, ys = [], []
         for p in por:
@@ -972,36 +993,44 @@ def figure_hel(runs: Runs, out: Path, plt):
                 numbers.setdefault(f"v{v:g}_p{p:g}", []).append(
                     {
                         "seed": k["seed"],
-                        "hel_gpa": pre["hel"] / 1e9,
+                        "precursor_gpa": pre["hel"] / 1e9,
                         "precursor_m_s": pre["level"],
                         "why": pre["why"],
                         "porosity": float(d.measured_porosity),
                     }
                 )
-                s_i = seeds.index(k["seed"])
                 if np.isfinite(pre["hel"]):
                     ax.plot(
                         float(d.measured_porosity),
                         pre["hel"] / 1e9,
                         color=colours[j],
                         ls="",
-                        marker=SEED_MARKERS[s_i % 5],
+                        marker=SEED_MARKERS[seeds.index(k["seed"]) % 5],
                         ms=4,
+                        mfc=None if pre["two_wave"] else "white",
                     )
-            m, _ = _mean_sd(vals)
+            stress[p][v] = vals
             xs.append(p)
-            ys.append(m)
+            ys.append(_mean_sd(vals)[0])
         n_el = sum(
-            not np.isfinite(e["hel_gpa"])
+            not np.isfinite(e["precursor_gpa"])
             for k, es in numbers.items()
             if k.startswith(f"v{v:g}_")
             for e in es
         )
-        n_all = sum(len(es) for k, es in numbers.items() if k.startswith(f"v{v:g}_"))
-        extra = f" ({n_el} of {n_all} records elastic: no HEL)" if n_el else ""
-        ax.plot(
-            xs, np.array(ys) / 1e9, color=colours[j], lw=1.1, label=f"lsmstudy, {v:g} m/s{extra}"
-        )
+        extra = f" ({n_el} records elastic)" if n_el else ""
+        ax.plot(xs, np.array(ys) / 1e9, color=colours[j], lw=1.0, label=f"{v:g} m/s{extra}")
+    limits = {p: elastic_limit(stress[p]) for p in por}
+    have = [p for p in por if np.isfinite(limits[p])]
+    ax.plot(
+        have,
+        [limits[p] / 1e9 for p in have],
+        "kD",
+        ms=7,
+        mfc="none",
+        mew=1.5,
+        label=f"HEL: precursor the same at every drive (within {LIMIT_SPREAD:g}x)",
+    )
     for p, hel, err in AHRENS_1968:
         ax.errorbar(
             p,
@@ -1009,44 +1038,66 @@ def figure_hel(runs: Runs, out: Path, plt):
             yerr=err / 1e9,
             color="C0",
             marker="*",
-            ms=10,
+            ms=11,
             capsize=3,
             ls="",
-            label="Ahrens et al. 1968 (alumina)" if p == 0 else None,
+            label="Ahrens, Gust and Royce 1968 (alumina)" if p == 0 else None,
         )
-    ds0 = runs.items[0][1]
-    sp_eps = _shear_failure_stress(ds0)
+    sp_eps = _shear_failure_stress(runs.items[0][1])
     ax.axhline(
         sp_eps / 1e9,
         color="grey",
         ls=":",
         lw=0.9,
-        label=f"lattice shear-failure stress rho c_L^2 eps* ({sp_eps / 1e9:.1f} GPa)",
+        label=f"lattice shear failure in uniaxial strain ({sp_eps / 1e9:.1f} GPa)",
     )
+    top = max(
+        [sp_eps / 1e9, 12.5]
+        + [
+            e["precursor_gpa"]
+            for es in numbers.values()
+            for e in es
+            if np.isfinite(e["precursor_gpa"])
+        ]
+    )
+    ax.set_ylim(0, 1.05 * top)
     ax.set_xlabel("porosity (measured)")
-    ax.set_ylabel("HEL from the free-surface precursor (GPa)")
-    ax.set_ylim(0, 14)
+    ax.set_ylabel("precursor stress rho_0 U_e u_fs / 2 (GPa)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(
+        loc="upper right", fontsize=7, title="impact velocity (filled: two waves)", title_fontsize=7
+    )
     ax.set_title(f"F7 elastic precursor (HEL) against porosity\n{runs.scene()}", fontsize=8)
     path = _save(fig, out, "F7_hel", plt)
     claims = []
-    dense = [e["hel_gpa"] for k, es in numbers.items() if k.endswith("_p0") for e in es]
-    porous = [e["hel_gpa"] for k, es in numbers.items() if not k.endswith("_p0") for e in es]
-    d_m, _ = _mean_sd(dense)
-    p_m, _ = _mean_sd(porous)
-    claims.append(
-        Claim(
-            "the precursor (HEL) falls with porosity, as in Ahrens 1968 (11.2 -> 8.3 GPa at 4 %)",
-            bool(np.isfinite(d_m) and np.isfinite(p_m) and p_m < d_m),
-            f"dense mean {d_m:.2f} GPa, porous mean {p_m:.2f} GPa",
+    for p in por:
+        means = {v: _mean_sd(x)[0] / 1e9 for v, x in stress[p].items()}
+        claims.append(
+            Claim(
+                f"porosity {_pct(p)}: the precursor is an elastic limit (the same stress at "
+                "every impact velocity that exceeds it)",
+                bool(np.isfinite(limits[p])),
+                "precursor "
+                + ", ".join(f"{m:.2f} GPa at {v:g} m/s" for v, m in means.items())
+                + (f"; HEL {limits[p] / 1e9:.2f} GPa" if np.isfinite(limits[p]) else ""),
+            )
         )
-    )
+    if len(have) >= 2:
+        falls = all(limits[a] > limits[b] for a, b in zip(have, have[1:], strict=False))
+        claims.append(
+            Claim(
+                "the HEL falls with porosity (Ahrens 1968: 11.2 GPa dense, 8.3 GPa at 4 %)",
+                bool(falls),
+                ", ".join(f"{limits[p] / 1e9:.2f} GPa at {_pct(p)}" for p in have),
+            )
+        )
+    numbers["hel_gpa"] = {f"p{p:g}": limits[p] / 1e9 for p in por}
     caption = (
-        "The Hugoniot elastic limit read from the free-surface precursor "
-        "(rho_0 U_e u_fs / 2 at the precursor level), against measured porosity, a "
-        "colour per impact velocity (markers: seeds; elastic records give none), beside "
-        "Ahrens, Gust and Royce (1968) and the lattice's shear-failure stress."
+        "The stress of the elastic precursor at the free surface (rho_0 U_e u_fs / 2 at the "
+        "precursor level; filled markers where the rise holds two waves, open where it is one "
+        "front) against measured porosity, a colour per impact velocity, markers the seeds; "
+        "diamonds: the HEL where the precursor is the same at every drive; beside Ahrens, Gust "
+        "and Royce (1968) and the lattice's shear-failure stress."
     )
     return Drawn("F7", str(path), caption, claims, numbers)
 

@@ -169,12 +169,21 @@ FIELD_STYLE = {
 
 
 def particle_disks(ax, x, y, d: float, values, cmap, norm, width: float | None = None):
-    """Draw particles as disks of diameter d at (x, y) in data units; y wrapped into [0, W)."""
+    """Draw particles as disks of diameter d at (x, y) (m) on axes in mm; with ``width``, y is
+    wrapped into [0, W) and a disk that crosses the seam is drawn on both sides."""
     from matplotlib.collections import EllipseCollection
 
+    x = np.asarray(x, float)
+    values = np.asarray(values, float)
     if width:
-        y = np.mod(y, width)
-    offsets = np.column_stack([np.asarray(x, float) * 1e3, np.asarray(y, float) * 1e3])
+        # wrapped into the strip, and the disks that cross its periodic seam drawn on the far
+        # side too (after the particles themselves)
+        y = np.mod(np.asarray(y, float), width)
+        low, high = y < 0.5 * d, y > width - 0.5 * d
+        x = np.concatenate([x, x[low], x[high]])
+        y = np.concatenate([y, y[low] + width, y[high] - width])
+        values = np.concatenate([values, values[low], values[high]])
+    offsets = np.column_stack([x * 1e3, np.asarray(y, float) * 1e3])
     size = np.full(offsets.shape[0], d * 1e3)
     coll = EllipseCollection(
         size,
@@ -187,7 +196,7 @@ def particle_disks(ax, x, y, d: float, values, cmap, norm, width: float | None =
         norm=norm,
         linewidths=0,
     )
-    coll.set_array(np.asarray(values, float))
+    coll.set_array(values)
     ax.add_collection(coll)
     return coll
 

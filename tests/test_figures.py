@@ -29,6 +29,21 @@ def test_fit_speed_gives_the_slope_of_depth_against_time():
     t[2] = np.nan  # a missing arrival is left out
     assert F.fit_speed(x, t) == pytest.approx(4500.0, rel=1e-9)
     assert math.isnan(F.fit_speed(x[:2], t[:2]))
+    # arrivals that are no front: a negative slope, or scatter (R^2 below 0.9)
+    assert math.isnan(F.fit_speed(x, -t))
+    scatter = np.array([5, 1, 4, 2, 6, 3]) * 1e-8
+    assert math.isnan(F.fit_speed(x, scatter))
+
+
+def test_elastic_limit_needs_the_same_precursor_at_every_drive():
+    # the same 2 GPa (within 25 %) at three drives: the limit is their mean
+    assert F.elastic_limit({300: [2.0e9, 2.1e9], 600: [2.2e9], 900: [1.9e9, 2.0e9]}) == (
+        pytest.approx(np.mean([2.05e9, 2.2e9, 1.95e9]))
+    )
+    # a precursor that grows with the drive reached no limit
+    assert math.isnan(F.elastic_limit({600: [7.4e9], 900: [11.8e9], 1200: [16.5e9]}))
+    # elastic records (NaN) do not count; one drive left is not enough
+    assert math.isnan(F.elastic_limit({300: [np.nan, np.nan], 900: [9e9]}))
 
 
 def two_wave_record(depth, c_e, c_d, u_e, u_d, t):
