@@ -805,6 +805,62 @@ def _convention(group: str) -> str | None:
 BASE_CONVENTION = "griffith"  # the combinations and the other levers run at the base's rule
 
 
+def conventions_of(table) -> list[str]:
+    names = [str(g) for g in table["group"].values]
+    return sorted({c for c in map(_convention, names) if c}) or [BASE_CONVENTION]
+
+
+def total_errors(table, conv: str) -> np.ndarray:
+    """[row, output] each run's error against the finest of everything, estimated: its own
+    error, plus the base's error in each lever it does not vary, plus (a combination) its
+    reference's own error in each of its two levers; NaN for runs of another convention."""
+    err = table["error"].values
+    groups = table["group_name"].values
+    levels = table["level"].values
+    is_ref = table["is_reference"].values.astype(bool)
+    is_base = table["is_base"].values.astype(bool)
+    n_out = err.shape[1]
+    lever_of = {
+        str(g): tuple(str(x).split(","))
+        for g, x in zip(table["group"].values, table["group_levers"].values, strict=True)
+    }
+    usable = [
+        g
+        for g in lever_of
+        if _convention(g) in (None, conv) and (len(lever_of[g]) == 1 or conv == BASE_CONVENTION)
+    ]
+    single = {lever_of[g][0]: g for g in usable if len(lever_of[g]) == 1}
+
+    def values(i):
+        return tuple(float(v) for v in str(levels[i]).split(", "))
+
+    def level_error(lever, value):
+        g = single.get(lever)
+        rows = [i for i in np.flatnonzero(groups == g) if values(i) == (value,)] if g else []
+        return err[rows[0]] if rows else np.full(n_out, np.nan)
+
+    base_err = {}
+    for lever, g in single.items():
+        rows = np.flatnonzero((groups == g) & is_base)
+        base_err[lever] = np.nan_to_num(err[rows[0]], nan=0.0) if rows.size else np.zeros(n_out)
+    total = np.full(err.shape, np.nan)
+    for i, g in enumerate(groups):
+        if g not in usable:
+            continue
+        own = lever_of[str(g)]
+        extra = sum((e for lv, e in base_err.items() if lv not in own), np.zeros(n_out))
+        if len(own) > 1:
+            ref = [j for j in np.flatnonzero(groups == g) if is_ref[j]]
+            for lv, v in zip(own, values(ref[0]) if ref else (), strict=False):
+                extra = extra + level_error(lv, v)
+        total[i] = err[i] + extra
+    # its own value, not an error against a reference: nothing to add
+    for k, name in enumerate(table["output"].values):
+        if str(name).startswith("energy_error"):
+            total[:, k] = err[:, k]
+    return total
+
+
 def recommend(table, tolerances: list) -> list[dict]:
     """For each tolerance set and refinement convention: the cheapest measured run (by
     particle-steps) that meets every limit; and per lever the cheapest level that meets them
@@ -823,57 +879,13 @@ def recommend(table, tolerances: list) -> list[dict]:
     groups = table["group_name"].values
     levels = table["level"].values
     is_ref = table["is_reference"].values.astype(bool)
-    is_base = table["is_base"].values.astype(bool)
-    lever_of = {
-        str(g): tuple(str(x).split(","))
-        for g, x in zip(table["group"].values, table["group_levers"].values, strict=True)
-    }
-    names = list(lever_of)
-    conventions = sorted({c for c in map(_convention, names) if c}) or [BASE_CONVENTION]
-
-    def values(i):
-        return tuple(float(v) for v in str(levels[i]).split(", "))
-
+    conventions = conventions_of(table)
     for tol in tolerances:
         idx = [outputs.index(k) for k in tol["limits"]]
         lim = np.array(list(tol["limits"].values()))
         best_of = {}
         for conv in conventions:
-            usable = [
-                g
-                for g in names
-                if _convention(g) in (None, conv)
-                and (len(lever_of[g]) == 1 or conv == BASE_CONVENTION)
-            ]
-            single = {}
-            for g in usable:
-                if len(lever_of[g]) == 1 and lever_of[g][0] not in ("seed",):
-                    single[lever_of[g][0]] = g
-
-            def level_error(lever, value, single=single, idx=idx):
-                g = single.get(lever)
-                if g is None:
-                    return np.full(len(idx), np.nan)
-                rows = [i for i in np.flatnonzero(groups == g) if values(i) == (value,)]
-                return err[rows[0], idx] if rows else np.full(len(idx), np.nan)
-
-            base_err = {}
-            for lever, g in single.items():
-                rows = np.flatnonzero((groups == g) & is_base)
-                base_err[lever] = (
-                    np.nan_to_num(err[rows[0], idx], nan=0.0) if rows.size else np.zeros(len(idx))
-                )
-            total = np.full((len(groups), len(idx)), np.nan)
-            for i, g in enumerate(groups):
-                if g not in usable:
-                    continue
-                own = lever_of[str(g)]
-                extra = sum((e for lv, e in base_err.items() if lv not in own), np.zeros(len(idx)))
-                if len(own) > 1:
-                    ref = [j for j in np.flatnonzero(groups == g) if is_ref[j]]
-                    for lv, v in zip(own, values(ref[0]) if ref else (), strict=False):
-                        extra = extra + level_error(lv, v)
-                total[i] = err[i, idx] + extra
+            total = total_errors(table, conv)[:, idx]
             ok = np.all(total <= lim, axis=1) & np.isfinite(cost) & ~is_ref
             best = None
             if np.any(ok):
@@ -1013,8 +1025,10 @@ PLOT_OUTPUTS = ["fs_l2", "fs_peak", "damage_fraction", "damaged_depth", "shielde
 
 
 def plot_error_cost(table, path: Path, title: str, outputs: list | None = None) -> Path:
-    """Error against cost (particle-steps), one curve per lever, a panel per output; the
-    seeds' and widths' standard errors on the same axes (dashed)."""
+    """Error against cost (particle-steps), one curve per lever that changes the cost (the
+    combinations as markers), a panel per output; the seeds' and widths' standard errors on
+    the same axes (black). Levers that leave the cost unchanged are named in the title: their
+    errors are in the table and the Pareto plot."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1026,31 +1040,36 @@ def plot_error_cost(table, path: Path, title: str, outputs: list | None = None) 
                or o == "fs_l2"]  # fmt: skip
     ncol = 3
     nrow = math.ceil(len(outputs) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(12, 3.4 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(12, 3.2 * nrow), squeeze=False)
     groups = list(table["group"].values)
-    cmap = plt.get_cmap("tab10" if len(groups) <= 10 else "tab20")
+    cmap = plt.get_cmap("tab10")
+    flat = []
     for ax, out in zip(axes.flat, outputs, strict=False):
         k = names.index(out)
         for gi, g in enumerate(groups):
-            rows = np.flatnonzero(
-                (table["group_name"].values == g) & (table["is_reference"].values == 0)
-            )
+            rows = np.flatnonzero(table["group_name"].values == g)
+            cost_all = table["particle_steps"].values[rows]
+            if np.nanmax(cost_all) < 1.2 * np.nanmin(cost_all):
+                if g not in flat:
+                    flat.append(g)
+                continue
+            rows = rows[table["is_reference"].values[rows] == 0]
             x = table["particle_steps"].values[rows]
             y = table["error"].values[rows, k]
             ok = np.isfinite(x) & np.isfinite(y)
             if not np.any(ok):
                 continue
-            s = np.argsort(x[ok])
-            ax.plot(x[ok][s], np.maximum(y[ok][s], FLOOR), "o-", ms=4, lw=1.2, color=cmap(gi),
-                    label=g)  # fmt: skip
-        if "seed_standard_error" in table:
-            ax.plot(table["seed_particle_steps"].values,
-                    np.maximum(table["seed_standard_error"].values[:, k], FLOOR), "k--", lw=1,
-                    label="seeds: standard error")  # fmt: skip
-        if "width_standard_error" in table:
-            ax.plot(table["width_particle_steps"].values,
-                    np.maximum(table["width_standard_error"].values[:, k], FLOOR), "k:", lw=1.5,
-                    marker="s", ms=3, label="width: standard error")  # fmt: skip
+            o = np.argsort(x[ok])
+            style = "D" if " x " in g else "o-"
+            ax.plot(x[ok][o], np.maximum(y[ok][o], FLOOR), style, ms=4, lw=1.3,
+                    color=cmap(gi % 10), label=g, mfc="none" if " x " in g else None)  # fmt: skip
+        for var, cost, style, label in (
+            ("seed_standard_error", "seed_particle_steps", "k--", "seeds: standard error"),
+            ("width_standard_error", "width_particle_steps", "k:s", "width: standard error"),
+        ):
+            if var in table and np.any(np.isfinite(table[var].values[:, k])):
+                ax.plot(table[cost].values, np.maximum(table[var].values[:, k], FLOOR), style,
+                        lw=1.2, ms=3, label=label)  # fmt: skip
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(f"{out}: {OUTPUTS[out][0]}", fontsize=8.5)
@@ -1067,10 +1086,11 @@ def plot_error_cost(table, path: Path, title: str, outputs: list | None = None) 
                 handles.append(h)
                 labels.append(lab)
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
-    fig.suptitle(f"{title}: error against cost, one curve per lever (errors below "
-                 f"{FLOOR:g} drawn at {FLOOR:g})", fontsize=10)  # fmt: skip
+    note = f"\nlevers that leave the cost unchanged are in the table: {', '.join(flat)}"
+    fig.suptitle(f"{title}: error against cost, one curve per lever (errors below {FLOOR:g} "
+                 f"drawn at {FLOOR:g}){note if flat else ''}", fontsize=9)  # fmt: skip
     rows_legend = math.ceil(len(labels) / 4)
-    fig.tight_layout(rect=(0, 0.035 * rows_legend + 0.02, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.03 * rows_legend + 0.015, 1, 0.95 if flat else 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -1089,38 +1109,55 @@ def pareto_front(cost: np.ndarray, err: np.ndarray) -> np.ndarray:
 
 
 def plot_pareto(table, path: Path, title: str, outputs: list) -> Path:
-    """Every measured run's error against its cost, and the Pareto front, a panel per output."""
+    """Every measured run's estimated total error (``total_errors``) against its cost and the
+    Pareto front: a panel per output, a row per refinement convention."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     names = list(table["output"].values)
-    fig, axes = plt.subplots(1, len(outputs), figsize=(4.2 * len(outputs), 3.6), squeeze=False)
+    convs = conventions_of(table)
+    fig, axes = plt.subplots(
+        len(convs), len(outputs), figsize=(4.0 * len(outputs), 3.0 * len(convs)), squeeze=False
+    )
     groups = list(table["group"].values)
-    cmap = plt.get_cmap("tab10" if len(groups) <= 10 else "tab20")
+    cmap = plt.get_cmap("tab10")
     notref = table["is_reference"].values == 0
-    for ax, out in zip(axes.flat, outputs, strict=True):
-        k = names.index(out)
-        cost = np.where(notref, table["particle_steps"].values, np.nan)
-        err = np.maximum(table["error"].values[:, k], FLOOR)
-        for gi, g in enumerate(groups):
-            rows = table["group_name"].values == g
-            ax.scatter(cost[rows], err[rows], s=14, color=cmap(gi), label=g, alpha=0.8)
-        front = pareto_front(cost, err)
-        if front.size:
-            ax.step(cost[front], err[front], "k-", where="post", lw=1.2, label="Pareto front")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_title(f"{out}: {OUTPUTS[out][0]}", fontsize=8.5)
-        ax.set_ylabel(f"error ({OUTPUTS[out][1]})", fontsize=8.5)
-        ax.set_xlabel("cost: particles x steps", fontsize=8.5)
-        ax.tick_params(labelsize=8)
-        ax.grid(True, alpha=0.3)
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="center left", bbox_to_anchor=(0.995, 0.5), fontsize=7.5,
+    for row, conv in zip(axes, convs, strict=True):
+        total = total_errors(table, conv)
+        for ax, out in zip(row, outputs, strict=True):
+            k = names.index(out)
+            cost = np.where(notref, table["particle_steps"].values, np.nan)
+            err = np.maximum(total[:, k], FLOOR)
+            for gi, g in enumerate(groups):
+                rows = table["group_name"].values == g
+                if np.any(np.isfinite(err[rows] + cost[rows])):
+                    ax.scatter(cost[rows], err[rows], s=14, color=cmap(gi % 10), label=g,
+                               marker="D" if " x " in g else "o", alpha=0.85)  # fmt: skip
+            front = pareto_front(cost, err)
+            if front.size:
+                ax.step(cost[front], err[front], "k-", where="post", lw=1.2, label="Pareto front")
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_title(f"{out} ({conv})", fontsize=8.5)
+            ax.set_ylabel(f"estimated error ({OUTPUTS[out][1]})", fontsize=8)
+            ax.set_xlabel("cost: particles x steps", fontsize=8)
+            ax.tick_params(labelsize=7.5)
+            ax.grid(True, alpha=0.3)
+    handles, labels = [], []
+    for ax in axes.flat:
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    fig.legend(handles, labels, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7.5,
                frameon=False)  # fmt: skip
-    fig.suptitle(f"{title}: every measured run and the Pareto front", fontsize=10)
+    fig.suptitle(
+        f"{title}: every measured run, its error against the finest of every lever "
+        "(its own plus the base's in the others), and the Pareto front",
+        fontsize=9,
+    )
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)

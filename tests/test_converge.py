@@ -295,3 +295,30 @@ def test_the_converge_command_runs_reports_and_resumes(tmp_path):
     assert "{{" not in text and "| tiny | particles_per_void (strength) |" in text
     assert "![tiny: Pareto front](doc/tiny-pareto.png)" in text
     assert (tmp_path / "doc" / "tiny-pareto.png").stat().st_size > 0
+
+
+def test_a_combinations_total_error_adds_its_references_own_errors():
+    import xarray as xr
+
+    outputs = list(cv.OUTPUTS)
+    k = outputs.index("damage_fraction")
+    # lever p: 1 (base), 2 (ref); lever q: 1 (base), 0.5 (ref); combination p x q on 1..2 x 1
+    groups = ["p", "p", "q", "q", "p x q", "p x q"]
+    levels = ["1", "2", "1", "0.5", "1, 1", "2, 1"]
+    err = np.zeros((6, len(outputs)))
+    err[:, k] = [0.1, 0.0, 0.02, 0.0, 0.05, 0.0]
+    table = xr.Dataset(
+        {
+            "error": (("row", "output"), err),
+            "group_name": ("row", np.array(groups, dtype=object)),
+            "group_levers": ("group", np.array(["p", "q", "p,q"], dtype=object)),
+            "level": ("row", np.array(levels, dtype=object)),
+            "is_reference": ("row", [0, 1, 0, 1, 0, 1]),
+            "is_base": ("row", [1, 0, 1, 0, 1, 0]),
+        },
+        coords={"output": outputs, "group": ["p", "q", "p x q"]},
+    )
+    total = cv.total_errors(table, "griffith")[:, k]
+    # p's runs carry q's base error, q's runs p's; the combination's reference (2, 1) is q's
+    # base: its own error in q, 0.02, is added (and p = 2 is p's reference: 0)
+    np.testing.assert_allclose(total, [0.12, 0.02, 0.12, 0.1, 0.07, 0.02])
