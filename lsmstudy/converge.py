@@ -982,7 +982,18 @@ def markdown(table, recs: list[dict] | None = None, outputs: list | None = None)
             lines.append("| " + " | ".join(cells) + " |")
         orders = table["observed_order"].values[gi, idx]
         if np.any(np.isfinite(orders)):
-            lines.append("| observed order | | | | " + " | ".join(_fmt(o) for o in orders) + " |")
+            cells = [_fmt(o) if not (math.isfinite(o) and abs(o) < 0.01) else "0" for o in orders]
+            lines.append("| observed order | | | | " + " | ".join(cells) + " |")
+        rich = table["richardson_order"].values[gi, idx]
+        base = [i for i in rows if table["is_base"].values[i]]
+        if np.any(np.isfinite(rich)) and base:
+            cells = [
+                f"p {p:.2g}: {_fmt(table['richardson_error'].values[base[0], k])}"
+                if math.isfinite(p)
+                else ""
+                for p, k in zip(rich, idx, strict=True)
+            ]
+            lines.append("| Richardson: order, base's error | | | | " + " | ".join(cells) + " |")
         lines.append("")
     if "seed_standard_error" in table:
         se = table["seed_standard_error"].values[:, idx]
