@@ -527,15 +527,16 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
     for j, v in enumerate(vel):
         ax = axes[0, j]
         for i, p in enumerate(por):
-            per_seed = []
+            per_seed, per_seed_intact = [], []
             for s_i, s in enumerate(seeds):
                 ds = runs.one(porosity=p, velocity=v, seed=s)
                 if ds is None or "void_state" not in ds:
                     continue
-                x, coll, _, _ = void_states_by_depth(
+                x, coll, intact, _ = void_states_by_depth(
                     ds.void_depth.values, ds.void_state.values, length, n_bins
                 )
                 per_seed.append(coll)
+                per_seed_intact.append(intact)
                 ax.plot(
                     x / length,
                     coll,
@@ -551,6 +552,13 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
             arr = np.array(per_seed)
             mean = np.nanmean(arr, axis=0)
             ax.plot(x / length, mean, color=colours[i], lw=1.5, label=f"porosity {_pct(p)}")
+            ax.plot(
+                x / length,
+                np.nanmean(np.array(per_seed_intact), 0),
+                color=colours[i],
+                lw=0.9,
+                ls=":",
+            )
             if arr.shape[0] > 1:
                 ax.fill_between(
                     x / length,
@@ -580,7 +588,7 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
         ax.set_xlim(0, 1)
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
-    axes[0, 0].set_ylabel("collapsed voids / voids at that depth")
+    axes[0, 0].set_ylabel("share of the voids at that depth")
     axes[0, 0].legend(loc="lower left")
     if len(seeds) > 1:
         from matplotlib.lines import Line2D
@@ -589,7 +597,10 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
             Line2D([], [], color="grey", ls="", marker=SEED_MARKERS[k % 5], ms=3, label=f"seed {s}")
             for k, s in enumerate(seeds)
         ]
-        handles.append(Line2D([], [], color="grey", lw=1.5, label="mean (band: range)"))
+        handles.append(Line2D([], [], color="grey", lw=1.5, label="collapsed: mean (band: range)"))
+        handles.append(
+            Line2D([], [], color="grey", lw=0.9, ls=":", label="intact (uncracked): mean")
+        )
         axes[0, -1].legend(handles=handles, loc="lower left")
     fig.suptitle(
         f"F3 void collapse against depth ({n_bins} bins of L/{n_bins})\n{runs.scene()}", fontsize=9
@@ -615,8 +626,8 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
         )
     caption = (
         "Share of the voids at each depth (8 bins) that collapsed (area below half), by "
-        "porosity; markers: seeds, line: their mean, band: their range; a panel per "
-        "impact velocity."
+        "porosity; markers: seeds, line: their mean, band: their range; dotted: the share "
+        "still intact (no broken bond on the rim); a panel per impact velocity."
     )
     return Drawn("F3", str(path), caption, claims, numbers)
 
