@@ -364,7 +364,10 @@ def converge_command(
     ] = None,
 ) -> None:
     """Measure the speed-accuracy trade of a base scene: run each lever's cases (resumable,
-    on the platform of 'run'), then the table, plots and recommendation (issue 9)."""
+    on the platform of 'run'), then the table, plots and recommendation (issue 9).
+
+    A case that fails (the energy guard at a large time step) is part of the measurement: it
+    is shown as failed in the table and the exit code stays 0 once the report is written."""
     from .converge import ConvergeError, costs_of, load_plan, report, run_plan
     from .provenance import case_states, failure_line, ownership
     from .runner import StudyBusy
@@ -429,7 +432,9 @@ def converge_command(
         except OSError as exc:
             _os_error(exc, f"{path}: cannot write the report")
     if failed_any:
-        raise typer.Exit(1)
+        # a level past what the model takes (C near the limit trips the energy guard) is a
+        # measurement: it is in the table, and the report was written
+        typer.echo("some cases failed: they are in the table as failed (with the reason)")
 
 
 def _print_table(ds, title: str) -> None:

@@ -1250,13 +1250,18 @@ def summary(tables: dict) -> str:
             )
         if "width_standard_error" in table:
             w = table["width_level"].values
-            for j in range(len(w)):
+            for j in range(len(w) - 1):  # the widest is the reference
                 se = table["width_standard_error"].values[j, idx]
+                bias = table["width_bias"].values[j, idx]
+                cells = [
+                    _fmt(b) + (f" ± {_fmt(x)}" if math.isfinite(x) else "")
+                    for b, x in zip(bias, se, strict=True)
+                ]
+                cost = table["width_particle_steps"].values
                 lines.append(
-                    f"| {name} | width: standard error | {w[j]:g} voids, "
-                    f"{table['width_n_seeds'].values[j]} seeds | | | "
-                    + " | ".join(_fmt(x) for x in se)
-                    + " |"
+                    f"| {name} | width: mean's error ± SE | {w[j]:g} voids across, "
+                    f"{table['width_n_seeds'].values[j]} seeds | {w[-1]:g} | "
+                    f"{_fmt(cost[-1] / cost[j])} | " + " | ".join(cells) + " |"
                 )
     return "\n".join(lines)
 
