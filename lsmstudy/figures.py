@@ -1093,6 +1093,18 @@ def figure_hel(runs: Runs, out: Path, plt):
                 + (f"; HEL {limits[p] / 1e9:.2f} GPa" if np.isfinite(limits[p]) else ""),
             )
         )
+    v_top = vel[-1]
+    top_means = [_mean_sd(stress[p][v_top])[0] for p in por]
+    ok = [m for m in top_means if np.isfinite(m)]
+    claims.append(
+        Claim(
+            f"the precursor stress falls with porosity (at {v_top:g} m/s)",
+            bool(len(ok) >= 2 and all(a > b for a, b in zip(ok, ok[1:], strict=False))),
+            ", ".join(
+                f"{m / 1e9:.2f} GPa at {_pct(p)}" for p, m in zip(por, top_means, strict=True)
+            ),
+        )
+    )
     if len(have) >= 2:
         falls = all(limits[a] > limits[b] for a, b in zip(have, have[1:], strict=False))
         claims.append(
