@@ -1031,6 +1031,21 @@ def markdown(table, recs: list[dict] | None = None, outputs: list | None = None)
 
 
 FLOOR = 1e-5  # errors below this are drawn at it (a log axis has no zero)
+
+
+def _log_axes(ax) -> None:
+    """Log-log axes; the cost axis labelled at its decades only (its minor labels crowd), the
+    error axis as matplotlib chooses (minor labels where it spans less than a decade)."""
+    from matplotlib.ticker import LogLocator, NullFormatter
+
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(LogLocator(base=10, numticks=12))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.tick_params(which="both", labelsize=7)
+    ax.grid(True, which="major", alpha=0.3)
+
+
 PLOT_OUTPUTS = ["fs_l2", "fs_peak", "damage_fraction", "damaged_depth", "shielded_depth",
                 "far_collapsed"]  # fmt: skip
 
@@ -1081,12 +1096,10 @@ def plot_error_cost(table, path: Path, title: str, outputs: list | None = None) 
             if var in table and np.any(np.isfinite(table[var].values[:, k])):
                 ax.plot(table[cost].values, np.maximum(table[var].values[:, k], FLOOR), style,
                         lw=1.2, ms=3, label=label)  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_yscale("log")
+        _log_axes(ax)
         ax.set_title(f"{out}: {OUTPUTS[out][0]}", fontsize=8.5)
         ax.set_ylabel(f"error ({OUTPUTS[out][1]})", fontsize=8.5)
         ax.set_xlabel("cost: particles x steps", fontsize=8.5)
-        ax.tick_params(labelsize=8)
         ax.grid(True, which="major", alpha=0.3)
     for ax in list(axes.flat)[len(outputs) :]:
         ax.set_visible(False)
@@ -1149,12 +1162,10 @@ def plot_pareto(table, path: Path, title: str, outputs: list) -> Path:
             front = pareto_front(cost, err)
             if front.size:
                 ax.step(cost[front], err[front], "k-", where="post", lw=1.2, label="Pareto front")
-            ax.set_xscale("log")
-            ax.set_yscale("log")
+            _log_axes(ax)
             ax.set_title(f"{out} ({conv})", fontsize=8.5)
             ax.set_ylabel(f"estimated error ({OUTPUTS[out][1]})", fontsize=8)
             ax.set_xlabel("cost: particles x steps", fontsize=8)
-            ax.tick_params(labelsize=7.5)
             ax.grid(True, alpha=0.3)
     handles, labels = [], []
     for ax in axes.flat:
