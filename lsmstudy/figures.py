@@ -647,9 +647,9 @@ def figure_profiles(runs: Runs, out: Path, plt, velocity: float | None = None):
     fig, (ax, bar) = plt.subplots(
         2,
         1,
-        figsize=(7.0, 5.4),
+        figsize=(7.0, 6.2),
         sharex=True,
-        gridspec_kw={"height_ratios": [3, 1.3]},
+        gridspec_kw={"height_ratios": [3, 2.0]},
         layout="constrained",
     )
     numbers = {}
@@ -670,9 +670,9 @@ def figure_profiles(runs: Runs, out: Path, plt, velocity: float | None = None):
         shd = [float(ds.shielded_depth) / length for _, ds in found]
         for s_i, (dd, sd) in enumerate(zip(dmg, shd, strict=True)):
             yb = i + (s_i - (len(found) - 1) / 2) * 0.22
-            bar.plot([0, dd], [yb, yb], color="C3", lw=3, solid_capstyle="butt")
+            bar.plot([0, dd], [yb, yb], color="C3", lw=2, solid_capstyle="butt")
             if np.isfinite(sd):
-                bar.plot([1 - sd, 1], [yb, yb], color="C2", lw=3, solid_capstyle="butt")
+                bar.plot([1 - sd, 1], [yb, yb], color="C2", lw=2, solid_capstyle="butt")
         numbers[f"p{p:g}"] = {
             "damaged_depth_over_L": dmg,
             "shielded_depth_over_L": shd,
@@ -707,7 +707,7 @@ def figure_profiles(runs: Runs, out: Path, plt, velocity: float | None = None):
             Line2D([], [], color="C3", lw=3, label="damaged depth (from the face)"),
             Line2D([], [], color="C2", lw=3, label="shielded depth (to the rear)"),
         ],
-        loc="center",
+        loc="lower center",
         fontsize=7,
         ncol=2,
         bbox_to_anchor=(0.5, 1.0),
