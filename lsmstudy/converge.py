@@ -1090,7 +1090,7 @@ def plot_error_cost(table, path: Path, title: str, outputs: list | None = None) 
             ax.plot(x[ok][o], np.maximum(y[ok][o], FLOOR), style, ms=4, lw=1.3,
                     color=cmap(gi % 10), label=g, mfc="none" if " x " in g else None)  # fmt: skip
         for var, cost, style, label in (
-            ("seed_standard_error", "seed_particle_steps", "k--", "seeds: standard error"),
+            ("seed_standard_error", "seed_particle_steps", "k--x", "seeds: standard error"),
             ("width_standard_error", "width_particle_steps", "k:s", "width: standard error"),
         ):
             if var in table and np.any(np.isfinite(table[var].values[:, k])):
