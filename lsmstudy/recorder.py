@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .diagnostics import free_surface_velocity, make_probes, probe_velocity
-from .kernels.state import GUARD_E0, GUARD_SCALE, LEDGER
+from .diagnostics import make_probes
+from .kernels.state import ACC_CONTACT, BOOKED, BOOKED_PENDING, GUARD_E0, GUARD_SCALE, LEDGER
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
 SERIES = ("free_surface_velocity", *ENERGY_TERMS, "energy_error", "damage_fraction")
@@ -30,36 +30,111 @@ def energy_error(energies: dict, e0: float | None, e_scale: float) -> tuple[floa
     return abs(total - e0 - work) / e_scale, e0, e_scale
 
 
+def _csr(lists, dtype) -> tuple[np.ndarray, np.ndarray]:
+    start = np.zeros(len(lists) + 1, np.int64)
+    start[1:] = np.cumsum([len(v) for v in lists])
+    flat = np.concatenate([np.asarray(v, dtype) for v in lists]) if lists else np.zeros(0, dtype)
+    return flat.astype(dtype), start
+
+
 class Recorder:
-    """Collects samples of a Simulation; ``arrays()`` gives the dataset's time series."""
+    """Collects samples of a Simulation; ``arrays()`` gives the dataset's time series.
+
+    A sample is one compiled call (``kernels.sample.take``): energies, damage, the free surface,
+    the probes and the numbers the validity checks need, in passes over the lattice that run on
+    every thread and give the same bits on any number of them.
+    """
 
     def __init__(self, sim):
         scene = sim.scene
         self.probes = make_probes(scene, scene.n_probes) if scene.n_probes > 0 else None
+        n = scene.lattice.n_particles
+        if self.probes is not None:
+            p = self.probes
+            self._members, self._member_start = _csr(p.members, np.int64)
+            self._slots, self._slot_start = _csr(p.bonds, np.int64)
+            self._weights = np.concatenate(p.weights) if p.weights else np.zeros(0)
+            self._slab = p.slab.astype(np.int64)
+            self._per_member = 1.0 / (p.area * np.maximum(np.diff(self._member_start), 1))
+        else:
+            self._members = self._slots = np.zeros(0, np.int64)
+            self._member_start = self._slot_start = np.zeros(1, np.int64)
+            self._weights = np.zeros(0)
+            self._slab = np.full(n, -1, np.int64)
+        self._target = np.ascontiguousarray(sim.target_bond)
+        self._n_target = sim.n_target_bonds0
+        self._out = np.zeros(6 + 2 * (self._member_start.size - 1))
         self.time: list[float] = []
         self.columns: dict[str, list[float]] = {k: [] for k in SERIES}
         self.probe_velocity: list[np.ndarray] = []
         self.probe_stress: list[np.ndarray] = []
+        #: the last sample's validity numbers: all positions and velocities finite, and the
+        #: smallest centre distance over intact bonds and contact pairs (m)
+        self.finite = True
+        self.min_separation = float("inf")
 
     def sample(self, sim) -> float:
         """Record the present state; returns its energy error.
 
         The initial total and the error's running scale live in the simulation's guard array,
         which the checks inside the compiled loop update too: one state for both."""
-        en = sim.energies()
+        from .kernels.sample import (
+            S_BROKEN,
+            S_FINITE,
+            S_FREE_SURFACE,
+            S_KINETIC,
+            S_MIN_SEPARATION,
+            S_STRAIN,
+            SAMPLE_SIZE,
+            take,
+        )
+
+        sc = sim.scene
+        out = self._out
+        take(
+            sim.particles,
+            sim.slots,
+            sim.contacts,
+            sim.constants,
+            sim.books,
+            sc.rotation,
+            sc.contacts,
+            self._target,
+            sim.boundary.rear_idx,
+            self._members,
+            self._member_start,
+            self._slots,
+            self._weights,
+            self._slot_start,
+            self._slab,
+            out,
+        )
+        acc = sim.books.acc
+        en = {
+            "kinetic_energy": float(out[S_KINETIC]),
+            "strain_energy": float(out[S_STRAIN] + acc[ACC_CONTACT]),
+        }
+        for index, name in enumerate(BOOKED):
+            # the work done so far: booked, less what the next half-kick has yet to do
+            en[name] = float(acc[index] - acc[BOOKED_PENDING[index]])
         guard = sim.guard
         e0 = guard[GUARD_E0] if self.time else None
         err, guard[GUARD_E0], guard[GUARD_SCALE] = energy_error(en, e0, guard[GUARD_SCALE])
         cols = self.columns
         self.time.append(sim.time)
-        cols["free_surface_velocity"].append(free_surface_velocity(sim.vx, sim.scene.rear_idx))
+        cols["free_surface_velocity"].append(float(out[S_FREE_SURFACE]))
         for key, value in en.items():
             cols[key].append(value)
         cols["energy_error"].append(err)
-        cols["damage_fraction"].append(sim.damage_fraction())
+        cols["damage_fraction"].append(
+            float(out[S_BROKEN]) / self._n_target if self._n_target else 0.0
+        )
         if self.probes is not None:
-            self.probe_velocity.append(probe_velocity(sim.vx, self.probes))
-            self.probe_stress.append(sim.probe_stress(self.probes))
+            m = self._member_start.size - 1
+            self.probe_velocity.append(out[SAMPLE_SIZE : SAMPLE_SIZE + m].copy())
+            self.probe_stress.append(-out[SAMPLE_SIZE + m : SAMPLE_SIZE + 2 * m] * self._per_member)
+        self.finite = bool(out[S_FINITE] == 1.0)
+        self.min_separation = float(out[S_MIN_SEPARATION])
         return err
 
     def arrays(self) -> tuple[dict, dict]:

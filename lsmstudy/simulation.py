@@ -25,6 +25,7 @@ from .kernels.state import (
     GUARD_MAX,
     GUARD_STOP,
     GUARD_TOLERANCE,
+    MEASURED,
     N_ACC,
     N_CAND,
     N_COUNTS,
@@ -147,6 +148,7 @@ class Simulation:
         counts = z(N_COUNTS, np.int64)
         counts[N_CAND] = first.size
         counts[REBUILD] = 1
+        counts[MEASURED] = -1
         cap = 4 * first.size + 64
         self.contacts = Contacts(
             is_cand,
@@ -157,6 +159,9 @@ class Simulation:
             z(cap, np.int64),
             z(cap),
             counts,
+            z(lat.n_rows + 3, np.int64),
+            z(lat.n_rows + 2),
+            z(lat.n_rows + 3),
         )
         self.constants = Constants(
             float(scene.dt),
@@ -177,7 +182,7 @@ class Simulation:
             np.asarray(scene.piston_idx, np.int64), np.asarray(scene.rear_idx, np.int64)
         )
         n_chunks = scene.chunk_rows.size - 1
-        self.books = Books(z(N_ACC), z(n_chunks), z(n_chunks, np.int64))
+        self.books = Books(z(N_ACC), z(n_chunks), z(n_chunks, np.int64), z((n_chunks, 2)))
         # the energy guard inside the loop: off until a run has taken its first sample
         self.guard = z(N_GUARD)
         self.guard_every = 0
@@ -241,8 +246,11 @@ class Simulation:
             sc.contacts,
         )
 
-    def advance(self, n_steps: int) -> None:
-        """n_steps steps of the compiled loop, growing the pair buffers when it asks."""
+    def advance(self, n_steps: int, measure: bool = False) -> None:
+        """n_steps steps of the compiled loop, growing the pair buffers when it asks.
+
+        ``measure``: the last step's force pass also measures what an output sample reads
+        (``Books.chunk_sums``), which then costs almost nothing."""
         _, _, integ = _kernels()
         sc = self.scene
         done = 0
@@ -260,6 +268,7 @@ class Simulation:
                 sc.rotation,
                 sc.fracture,
                 sc.contacts,
+                measure,
             )
             if self.contacts.counts[NEEDED] > 0:
                 self._grow_pairs()
@@ -368,7 +377,7 @@ class Simulation:
                     n_max,
                 )
                 t0 = _time.perf_counter()
-                self.advance(target - self.step)
+                self.advance(target - self.step, target % per_sample == 0 or target == n_max)
                 loop_time += _time.perf_counter() - t0
                 last = self.step == n_max
                 sampled = self.step % per_sample == 0 or last
@@ -427,7 +436,8 @@ class Simulation:
         return {"data": data, "coords": coords, "notes": notes}
 
     def _sample(self, recorder, tolerance: float) -> None:
-        self.check_validity(recorder.sample(self), tolerance)
+        err = recorder.sample(self)
+        self.check_validity(err, tolerance, recorder.finite, recorder.min_separation)
 
     @staticmethod
     def _reference(checks: list, window: int):
@@ -452,15 +462,26 @@ class Simulation:
             return 0.0
         return (now.damage_fraction - ref.damage_fraction) / ((step - s) * self.scene.dt)
 
-    def check_validity(self, energy_error: float, tolerance: float) -> None:
-        """Stop with a ModelValidityError where the numbers no longer mean anything."""
+    def check_validity(
+        self,
+        energy_error: float,
+        tolerance: float,
+        finite: bool | None = None,
+        min_separation: float | None = None,
+    ) -> None:
+        """Stop with a ModelValidityError where the numbers no longer mean anything.
+
+        ``finite`` (every position and velocity) and ``min_separation`` are computed here
+        unless given (a sample has them)."""
         d = self.scene.springs.d
-        if not (
-            np.all(np.isfinite(self.x))
-            and np.all(np.isfinite(self.vx))
-            and np.all(np.isfinite(self.y))
-            and np.all(np.isfinite(self.vy))
-        ):
+        if finite is None:
+            finite = bool(
+                np.all(np.isfinite(self.x))
+                and np.all(np.isfinite(self.vx))
+                and np.all(np.isfinite(self.y))
+                and np.all(np.isfinite(self.vy))
+            )
+        if not finite:
             raise ModelValidityError(
                 "non_finite",
                 "positions or velocities became NaN or infinite; the time step "
@@ -476,7 +497,7 @@ class Simulation:
                 "or lower the impact velocity",
                 self.time,
             )
-        overlap = self.min_separation()
+        overlap = self.min_separation() if min_separation is None else min_separation
         if overlap < 0.5 * d:
             raise ModelValidityError(
                 "interpenetration",

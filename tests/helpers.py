@@ -41,9 +41,10 @@ def bond_kernel(lat, x, y, th, spr, rotation=True, state=None, e_break=None):
         slots(lat, state, limit),
         particles(x, y, th, fx, fy, tq),
         constants(spr, lat.width),
-        Books(np.zeros(N_ACC), frac, np.zeros(n_chunks, np.int64)),
+        Books(np.zeros(N_ACC), frac, np.zeros(n_chunks, np.int64), np.zeros((n_chunks, 2))),
         rotation,
         fracture,
+        False,
     )
     return fx, fy, tq, state, float(frac.sum())
 

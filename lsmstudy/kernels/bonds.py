@@ -172,11 +172,12 @@ def _slot_columns(k, odd, C):
 
 @nb.njit(**JIT)
 def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, state, e_break,
-               k_n, k_s, l0, width, rotation, fracture, gx, gy, gt, ge, gb):  # fmt: skip
+               k_n, k_s, l0, width, rotation, fracture, energy, gx, gy, gt, ge, gb):  # fmt: skip
     """All slots of direction k of one row: forces on both ends.
 
-    Returns (fracture energy, bonds broken). The row buffers gx.. hold one direction at a time,
-    so that they stay in L1.
+    Returns (fracture energy, bonds broken, strain energy, smallest squared length), the last
+    two over the bonds intact after this pass and only with ``energy`` (else 0 and inf). The row
+    buffers gx.. hold one direction at a time, so that they stay in L1.
     """
     lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
     jrow = base if k == 0 else base + C
@@ -258,7 +259,79 @@ def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, sta
     _scatter(lo, hi, jrow + off, gx, gy, gt, fx, fy, tq, rotation)
     if edge >= 0:
         _scatter(edge, edge + 1, jrow + eoff, gx, gy, gt, fx, fy, tq, rotation)
-    return e_frac, n_new
+    u = 0.0
+    m2 = np.inf
+    if energy:
+        # the forces are scattered: gx is free for scratch
+        u, m2 = _strain(k, lo, hi, base, jrow + off, 0.0, n, x, y, state, k_n, l0, ge, gx)
+        if edge >= 0:
+            u2, m22 = _strain(k, edge, edge + 1, base, jrow + eoff, img * width, n, x, y, state,
+                              k_n, l0, ge, gx)  # fmt: skip
+            u += u2
+            m2 = min(m2, m22)
+    return e_frac, n_new, u, m2
+
+
+@nb.njit(**JIT)
+def _strain(k, lo, hi, i0, j0, shift, n, x, y, state, k_n, l0, ge, gl):
+    """(strain energy, smallest squared length) of the intact slots of columns lo..hi-1, from
+    ge (what the criterion counts: 1/2 k_n max(dn, 0)^2 + 1/2 k_s ds^2) and the compressed
+    normal part 1/2 k_n min(dn, 0)^2, which the criterion leaves out. gl is scratch.
+
+    A vectorised loop fills the columns, then sums in four interleaved partial sums (in a fixed
+    order: the same bits every time)."""
+    sb = k * n + i0
+    for c in range(lo, hi):
+        u = np.uint64(c)
+        i = np.uint64(i0 + c)
+        j = np.uint64(j0 + c)
+        st = 1.0 if state[np.uint64(sb + c)] == 1 else 0.0
+        rx = x[j] - x[i]
+        ry = y[j] + shift - y[i]
+        l2 = rx * rx + ry * ry
+        dc = min(math.sqrt(l2) - l0, 0.0)
+        ge[u] = (ge[u] + 0.5 * k_n * dc * dc) * st
+        gl[u] = l2 if st > 0.0 else np.inf
+    return _sum4(ge, lo, hi), _min4(gl, lo, hi)
+
+
+@nb.njit(inline="always", **JIT)
+def _sum4(a, lo, hi):
+    """sum of a[lo:hi] in four interleaved partial sums (a fixed order)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    c = lo
+    while c + 4 <= hi:
+        s0 += a[c]
+        s1 += a[c + 1]
+        s2 += a[c + 2]
+        s3 += a[c + 3]
+        c += 4
+    while c < hi:
+        s0 += a[c]
+        c += 1
+    return (s0 + s1) + (s2 + s3)
+
+
+@nb.njit(inline="always", **JIT)
+def _min4(a, lo, hi):
+    m0 = np.inf
+    m1 = np.inf
+    m2 = np.inf
+    m3 = np.inf
+    c = lo
+    while c + 4 <= hi:
+        m0 = min(m0, a[c])
+        m1 = min(m1, a[c + 1])
+        m2 = min(m2, a[c + 2])
+        m3 = min(m3, a[c + 3])
+        c += 4
+    while c < hi:
+        m0 = min(m0, a[c])
+        c += 1
+    return min(min(m0, m1), min(m2, m3))
 
 
 @nb.njit(**JIT)
@@ -278,9 +351,10 @@ def _aligned(m):
 @nb.njit(**JIT)
 def _chunk(
     ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx,
-    fy, tq, k_n, k_s, l0, width, rotation, fracture,
+    fy, tq, k_n, k_s, l0, width, rotation, fracture, energy,
 ):  # fmt: skip
-    """Bond forces of one chunk of rows; returns (fracture energy, bonds broken).
+    """Bond forces of one chunk of rows; returns (fracture energy, bonds broken, strain energy,
+    smallest squared length), the last two with ``energy`` only.
 
     ``rotation`` is a compile-time constant in each caller below: a run-time flag inside the
     row loops keeps the compiler from vectorising them (likewise fracture is tested
@@ -296,12 +370,14 @@ def _chunk(
     gb = np.zeros(C, np.bool_)
     e_frac = 0.0
     n_new = 0
+    u = 0.0
+    m2 = np.inf
     for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
         odd = ((row_start + r) & 1) == 1
         base = r * C
         # the last row has no slots to a next row (directions 1 and 2)
         for k in range(3 if r + 1 < n_rows else 1):
-            e, m = _direction(
+            e, m, du, dm2 = _direction(
                 k,
                 odd,
                 base,
@@ -323,6 +399,7 @@ def _chunk(
                 width,
                 rotation,
                 fracture,
+                energy,
                 gx,
                 gy,
                 gt,
@@ -331,19 +408,21 @@ def _chunk(
             )
             e_frac += e
             n_new += m
-    return e_frac, n_new
+            u += du
+            m2 = min(m2, dm2)
+    return e_frac, n_new, u, m2
 
 
 @nb.njit(parallel=True, **JIT)
 def _bonds_norot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
-    tq, k_n, k_s, l0, width, fracture, chunk_fracture, chunk_breaks,
+    tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
         for q in nb.prange((n_chunks - parity + 1) // 2):
             ch = 2 * q + parity
-            e, m = _chunk(
+            e, m, u, m2 = _chunk(
                 ch,
                 row_start,
                 n_rows,
@@ -365,21 +444,25 @@ def _bonds_norot(
                 width,
                 False,
                 fracture,
+                energy,
             )
             chunk_fracture[ch] += e
             chunk_breaks[ch] += m
+            if energy:
+                chunk_sums[ch, 0] = u
+                chunk_sums[ch, 1] = m2
 
 
 @nb.njit(parallel=True, **JIT)
 def _bonds_rot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
-    tq, k_n, k_s, l0, width, fracture, chunk_fracture, chunk_breaks,
+    tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
         for q in nb.prange((n_chunks - parity + 1) // 2):
             ch = 2 * q + parity
-            e, m = _chunk(
+            e, m, u, m2 = _chunk(
                 ch,
                 row_start,
                 n_rows,
@@ -401,20 +484,26 @@ def _bonds_rot(
                 width,
                 True,
                 fracture,
+                energy,
             )
             chunk_fracture[ch] += e
             chunk_breaks[ch] += m
+            if energy:
+                chunk_sums[ch, 0] = u
+                chunk_sums[ch, 1] = m2
 
 
 @nb.njit(**JIT)
-def accumulate_bond_forces(s, p, k, books, rotation, fracture):
+def accumulate_bond_forces(s, p, k, books, rotation, fracture, energy):
     """Add the forces and torques of every intact bond to p.fx, p.fy, p.tau.
 
     Bundles: ``s`` Slots, ``p`` Particles, ``k`` Constants, ``books`` Books (see
     ``kernels.state``). With ``fracture``, a bond whose 1/2 k_n max(dn,0)^2 + 1/2 k_s ds^2
     reaches e_break[b] breaks in this call (state 2) and exerts no force; its energy is added
-    to books.chunk_fracture[c] and the count to books.chunk_breaks[c]. Velocities enter only
-    through the dashpot (k.gamma > 0).
+    to books.chunk_fracture[c] and the count to books.chunk_breaks[c]. With ``energy``, each
+    chunk's strain energy and smallest squared length of the bonds intact after the pass go to
+    books.chunk_sums[c] (what an output sample reads). Velocities enter only through the
+    dashpot (k.gamma > 0).
     """
     args = (
         s.row_start,
@@ -436,8 +525,10 @@ def accumulate_bond_forces(s, p, k, books, rotation, fracture):
         k.l0,
         k.width,
         fracture,
+        energy,
         books.chunk_fracture,
         books.chunk_breaks,
+        books.chunk_sums,
     )
     if rotation:
         _bonds_rot(*args)

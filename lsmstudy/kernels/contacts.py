@@ -9,6 +9,15 @@ Only candidates (particles short of a full set of intact bonds) can meet a parti
 bonded to. Pairs of candidates closer than d + skin form the pair list; it is rebuilt when a
 candidate has moved more than skin/2 since the last build. y is periodic with the minimum image
 when width > 0.
+
+Every pass over the pairs runs on all threads and gives the same bits on any number of them.
+A rebuild sorts the candidates into cells of at least the cutoff, in strips along the depth x,
+and lists the pairs strip by strip: a pair of strip s joins a candidate of strip s to one of
+strip s or s + 1. The force pass then runs the even strips in parallel, then the odd ones, so
+that no two threads write one particle and each particle's forces are added in a fixed order;
+sums (the contacts' strain energy, the friction power) are made per strip and added in strip
+order. Pairs of bonds broken since the rebuild follow the strips and are done serially; when
+they grow to a quarter of the list the next step rebuilds it.
 """
 
 import math
@@ -18,7 +27,12 @@ import numpy as np
 
 from .bonds import slot_vector
 from .jit import JIT
-from .state import N_CAND, N_PAIRS
+from .state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS
+
+# the strips' tasks are dealt out in SPREAD interleaved sets: a static schedule hands each of
+# T threads (T dividing SPREAD) a block of sets, so every thread gets strips from the whole depth
+# rather than a run of neighbours (the crushed strips near the impact face would go to one)
+SPREAD = 16
 
 
 @nb.njit(inline="always", **JIT)
@@ -41,26 +55,106 @@ def bonded(i, j, bond_j, state):
 
 
 @nb.njit(**JIT)
+def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, pi, pj, at):
+    """The pairs of strip cx: unbonded candidates nearer than the cutoff with the first in
+    strip cx and the second in cx (later in the cell order) or in cx + 1.
+
+    Cells are cx-major (cell = cx * ncy + cy); xs, ys, ids are the candidates in cell order.
+    Writes the pairs from index ``at``; returns how many there are.
+    """
+    n = 0
+    n_cells = head.shape[0] - 1
+    for cy in range(ncy):
+        c = cx * ncy + cy
+        for a in range(head[c], head[c + 1]):
+            xa = xs[a]
+            ya = ys[a]
+            p = ids[a]
+            for ox in range(2):
+                ux = cx + ox
+                if ux * ncy >= n_cells:
+                    continue
+                for oy in range(-1, 2):
+                    if ncy == 1 and oy != 0:
+                        continue
+                    uy = cy + oy
+                    if periodic:
+                        uy = uy % ncy
+                    elif uy < 0 or uy >= ncy:
+                        continue
+                    u = ux * ncy + uy
+                    lo = head[u]
+                    if ox == 0:
+                        # within the strip each pair once: later cells, later in this cell
+                        if u < c:
+                            continue
+                        if u == c:
+                            lo = a + 1
+                    for b in range(lo, head[u + 1]):
+                        dx = xs[b] - xa
+                        dy = min_image(ys[b] - ya, width)
+                        if dx * dx + dy * dy >= cut2:
+                            continue
+                        r = ids[b]
+                        if bonded(p, r, bond_j, state):
+                            continue
+                        pi[at + n] = p
+                        pj[at + n] = r
+                        n += 1
+    return n
+
+
+@nb.njit(**JIT)
+def _strip_room(cx, ncy, periodic, head):
+    """An upper bound on the pairs of strip cx: each candidate of its cells times the candidates
+    of the cells ``_strip_pairs`` searches for it."""
+    n = 0
+    n_cells = head.shape[0] - 1
+    for cy in range(ncy):
+        c = cx * ncy + cy
+        near = 0
+        for ox in range(2):
+            ux = cx + ox
+            if ux * ncy >= n_cells:
+                continue
+            for oy in range(-1, 2):
+                if ncy == 1 and oy != 0:
+                    continue
+                uy = cy + oy
+                if periodic:
+                    uy = uy % ncy
+                elif uy < 0 or uy >= ncy:
+                    continue
+                u = ux * ncy + uy
+                near += head[u + 1] - head[u]
+        n += (head[c + 1] - head[c]) * near
+    return n
+
+
+@nb.njit(parallel=True, **JIT)
 def build_pairs(con, par, slots, width, cutoff):
     """Fill the pair buffers of ``con`` (Contacts) with unbonded candidate pairs nearer than
-    ``cutoff``.
+    ``cutoff``, strip by strip (strips of the depth x at least a cutoff wide).
 
-    Returns the number of pairs found; where that is more than the buffers hold, only the first
-    ``cap`` are written and the caller grows the buffers and calls again (nothing else has
-    changed). Records each candidate's position in ref_x/ref_y for the skin test.
+    Returns (pairs found, strips); where there are more pairs than the buffers hold, none is
+    written and the caller grows the buffers and calls again (nothing else has changed).
+    Records each candidate's position in ref_x/ref_y for the skin test. The strips are searched
+    in parallel, each in a fixed order, so the list is the same on any number of threads.
     """
     cand, ref_x, ref_y, pair_i, pair_j = con.cand, con.ref_x, con.ref_y, con.pair_i, con.pair_j
+    strip_start = con.strip_start
     n_cand = con.counts[N_CAND]
     x, y = par.x, par.y
     bond_j, state = slots.bond_j, slots.state
     cap = pair_i.shape[0]
-    n = 0
     for q in range(n_cand):
         p = cand[q]
         ref_x[p] = x[p]
         ref_y[p] = y[p]
     if n_cand < 2:
-        return 0
+        strip_start[0] = 0
+        strip_start[1] = 0
+        return 0, 1
     cut2 = cutoff * cutoff
     x_lo = np.inf
     x_hi = -np.inf
@@ -73,7 +167,8 @@ def build_pairs(con, par, slots, width, cutoff):
         yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
         y_lo = min(y_lo, yy)
         y_hi = max(y_hi, yy)
-    ncx = max(1, int((x_hi - x_lo) / cutoff))
+    max_strips = strip_start.shape[0] - 1
+    ncx = max(1, min(int((x_hi - x_lo) / cutoff), max_strips))
     if width > 0.0:
         ncy = int(width / cutoff)
         periodic = ncy >= 3
@@ -99,43 +194,41 @@ def build_pairs(con, par, slots, width, cutoff):
     for c in range(n_cells):
         head[c + 1] += head[c]
     fill = head[:-1].copy()
-    order = np.empty(n_cand, np.int64)
-    for q in range(n_cand):
-        order[fill[cell[q]]] = q
-        fill[cell[q]] += 1
+    xs = np.empty(n_cand)
+    ys = np.empty(n_cand)
+    ids = np.empty(n_cand, np.int64)
     for q in range(n_cand):
         p = cand[q]
-        c = cell[q]
-        cx = c // ncy
-        cy = c % ncy
-        for ox in range(-1, 2):
-            ux = cx + ox
-            if ux < 0 or ux >= ncx:
-                continue
-            for oy in range(-1, 2):
-                uy = cy + oy
-                if periodic:
-                    uy = uy % ncy
-                elif uy < 0 or uy >= ncy:
-                    continue
-                if ncy == 1 and oy != 0:
-                    continue
-                u = ux * ncy + uy
-                for k in range(head[u], head[u + 1]):
-                    r = cand[order[k]]
-                    if r <= p:
-                        continue
-                    dx = x[r] - x[p]
-                    dy = min_image(y[r] - y[p], width)
-                    if dx * dx + dy * dy >= cut2:
-                        continue
-                    if bonded(p, r, bond_j, state):
-                        continue
-                    if n < cap:
-                        pair_i[n] = p
-                        pair_j[n] = r
-                    n += 1
-    return n
+        a = fill[cell[q]]
+        fill[cell[q]] += 1
+        xs[a] = x[p]
+        ys[a] = y[p]
+        ids[a] = p
+    # one search: each strip writes into its own room, sized by the candidates its cells and
+    # their neighbours hold, and the lists are then packed strip after strip
+    room = np.zeros(ncx + 1, np.int64)
+    for t in nb.prange(ncx):
+        room[t + 1] = _strip_room(t, ncy, periodic, head)
+    for t in range(ncx):
+        room[t + 1] += room[t]
+    tmp_i = np.empty(room[ncx], np.int64)
+    tmp_j = np.empty(room[ncx], np.int64)
+    found = np.zeros(ncx, np.int64)
+    for t in nb.prange(ncx):
+        found[t] = _strip_pairs(
+            t, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, tmp_i, tmp_j, room[t]
+        )
+    strip_start[0] = 0
+    for t in range(ncx):
+        strip_start[t + 1] = strip_start[t] + found[t]
+    n = strip_start[ncx]
+    if n > cap:
+        return n, ncx
+    for t in nb.prange(ncx):
+        for q in range(found[t]):
+            pair_i[strip_start[t] + q] = tmp_i[room[t] + q]
+            pair_j[strip_start[t] + q] = tmp_j[room[t] + q]
+    return n, ncx
 
 
 @nb.njit(**JIT)
@@ -156,78 +249,183 @@ def friction_cap(mass, dt):
     return 0.5 * (mass / 6.0) / dt
 
 
+@nb.njit(inline="always", **JIT)
+def _contact(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_n, d, width, mu, v_eps,
+             ft_cap, rotation):  # fmt: skip
+    """Forces of pair q on both ends; stores its tangential force; returns (its strain energy,
+    its squared length)."""
+    i = pair_i[q]
+    j = pair_j[q]
+    rx = x[j] - x[i]
+    ry = min_image(y[j] - y[i], width)
+    l2 = rx * rx + ry * ry
+    pair_ft[q] = 0.0
+    if l2 >= d * d:
+        return 0.0, l2
+    l = math.sqrt(l2)
+    nx = rx / l
+    ny = ry / l
+    fn = k_n * (l - d)
+    gx = fn * nx
+    gy = fn * ny
+    if mu > 0.0:
+        vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
+        if rotation:
+            vt -= 0.5 * d * (om[i] + om[j])
+        ft = mu * abs(fn) * vt / max(abs(vt), v_eps)
+        cap = ft_cap * abs(vt)
+        if abs(ft) > cap:
+            ft = math.copysign(cap, ft)
+        pair_ft[q] = ft
+        gx -= ft * ny
+        gy += ft * nx
+        if rotation:
+            tq[i] += 0.5 * d * ft
+            tq[j] += 0.5 * d * ft
+    fx[i] += gx
+    fy[i] += gy
+    fx[j] -= gx
+    fy[j] -= gy
+    return 0.5 * k_n * (l - d) * (l - d), l2
+
+
+@nb.njit(parallel=True, **JIT)
+def _contact_strips(con, par, k, ft_cap, rotation):
+    """The strip-ordered pairs' forces, strips of one parity at a time in parallel; each strip's
+    strain energy in con.strip_part and smallest squared pair distance in con.strip_min.
+
+    A pair of strip s joins a candidate of strip s to one of s or s + 1 (as of the rebuild), so
+    strips two apart write different particles: no atomics, and each particle's forces are added
+    in a fixed order (its own strip's pairs, then the strip before's), whatever the threads.
+    """
+    pair_i, pair_j, pair_ft, strip_start, part, low = (
+        con.pair_i,
+        con.pair_j,
+        con.pair_ft,
+        con.strip_start,
+        con.strip_part,
+        con.strip_min,
+    )
+    x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
+    fx, fy, tq = par.fx, par.fy, par.tau
+    k_n, d, width, mu, v_eps = k.k_n, k.l0, k.width, k.mu, k.v_eps
+    n_strips = con.counts[N_STRIPS]
+    for parity in range(2):
+        m = (n_strips - parity + 1) // 2
+        block = (m + SPREAD - 1) // SPREAD
+        for e in nb.prange(block * SPREAD):
+            t = e % block * SPREAD + e // block
+            if t >= m:
+                continue
+            s = 2 * t + parity
+            u = 0.0
+            m2 = np.inf
+            for q in range(strip_start[s], strip_start[s + 1]):
+                du, l2 = _contact(
+                    q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_n, d, width, mu,
+                    v_eps, ft_cap, rotation,
+                )  # fmt: skip
+                u += du
+                m2 = min(m2, l2)
+            part[s] = u
+            low[s] = m2
+
+
 @nb.njit(**JIT)
 def accumulate_contact_forces(con, par, k, ft_cap, rotation):
     """Add contact forces; store each pair's tangential force in pair_ft (0 when apart).
 
-    ft_cap is 1/2 m_eff / dt: |F_t| <= ft_cap |v_t|. Returns the contact strain energy.
+    ft_cap is 1/2 m_eff / dt: |F_t| <= ft_cap |v_t|. Returns the contact strain energy, summed
+    strip by strip in order, then over the pairs added since the rebuild (serial). The result
+    is the same to the bit on any number of threads. con.strip_min[:n_strips + 1] holds the
+    smallest squared pair distances (the validity guard's).
     """
-    n_pairs = con.counts[N_PAIRS]
+    counts = con.counts
+    n_strips = counts[N_STRIPS]
+    _contact_strips(con, par, k, ft_cap, rotation)
+    u = 0.0
+    for s in range(n_strips):
+        u += con.strip_part[s]
     pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
     x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
     fx, fy, tq = par.fx, par.fy, par.tau
-    k_n, d, width, mu, v_eps = k.k_n, k.l0, k.width, k.mu, k.v_eps
-    u = 0.0
-    for q in range(n_pairs):
-        i = pair_i[q]
-        j = pair_j[q]
-        rx = x[j] - x[i]
-        ry = min_image(y[j] - y[i], width)
-        l2 = rx * rx + ry * ry
-        pair_ft[q] = 0.0
-        if l2 >= d * d:
-            continue
-        l = math.sqrt(l2)
-        nx = rx / l
-        ny = ry / l
-        fn = k_n * (l - d)
-        u += 0.5 * k_n * (l - d) * (l - d)
-        gx = fn * nx
-        gy = fn * ny
-        if mu > 0.0:
-            vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
-            if rotation:
-                vt -= 0.5 * d * (om[i] + om[j])
-            ft = mu * abs(fn) * vt / max(abs(vt), v_eps)
-            cap = ft_cap * abs(vt)
-            if abs(ft) > cap:
-                ft = math.copysign(cap, ft)
-            pair_ft[q] = ft
-            gx -= ft * ny
-            gy += ft * nx
-            if rotation:
-                tq[i] += 0.5 * d * ft
-                tq[j] += 0.5 * d * ft
-        fx[i] += gx
-        fy[i] += gy
-        fx[j] -= gx
-        fy[j] -= gy
+    m2 = np.inf
+    for q in range(counts[N_MAIN], counts[N_PAIRS]):
+        du, l2 = _contact(
+            q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k.k_n, k.l0, k.width, k.mu,
+            k.v_eps, ft_cap, rotation,
+        )  # fmt: skip
+        u += du
+        m2 = min(m2, l2)
+    con.strip_min[n_strips] = m2
     return u
+
+
+@nb.njit(inline="always", **JIT)
+def _slip_power(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width, rotation):
+    ft = pair_ft[q]
+    if ft == 0.0:
+        return 0.0
+    i = pair_i[q]
+    j = pair_j[q]
+    rx = x[j] - x[i]
+    ry = min_image(y[j] - y[i], width)
+    l = math.sqrt(rx * rx + ry * ry)
+    nx = rx / l
+    ny = ry / l
+    vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
+    if rotation:
+        vt -= 0.5 * d * (om[i] + om[j])
+    return ft * vt
+
+
+@nb.njit(parallel=True, **JIT)
+def _friction_strips(con, par, k, rotation):
+    pair_i, pair_j, pair_ft, strip_start, part = (
+        con.pair_i,
+        con.pair_j,
+        con.pair_ft,
+        con.strip_start,
+        con.strip_part,
+    )
+    x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
+    d, width = k.l0, k.width
+    m = con.counts[N_STRIPS]
+    block = (m + SPREAD - 1) // SPREAD
+    for e in nb.prange(block * SPREAD):
+        s = e % block * SPREAD + e // block
+        if s >= m:
+            continue
+        p = 0.0
+        for q in range(strip_start[s], strip_start[s + 1]):
+            p += _slip_power(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width, rotation)
+        part[s] = p
 
 
 @nb.njit(**JIT)
 def friction_power(con, par, k, rotation):
-    """Dissipated power sum F_t v_t with the particles' velocities (the full-step ones)."""
-    n_pairs = con.counts[N_PAIRS]
-    pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
-    x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
-    d, width = k.l0, k.width
+    """Dissipated power sum F_t v_t with the particles' velocities (the full-step ones), summed
+    strip by strip in order (in parallel), then over the pairs added since the rebuild."""
+    counts = con.counts
+    _friction_strips(con, par, k, rotation)
     p = 0.0
-    for q in range(n_pairs):
-        ft = pair_ft[q]
-        if ft == 0.0:
-            continue
-        i = pair_i[q]
-        j = pair_j[q]
-        rx = x[j] - x[i]
-        ry = min_image(y[j] - y[i], width)
-        l = math.sqrt(rx * rx + ry * ry)
-        nx = rx / l
-        ny = ry / l
-        vt = (vx[j] - vx[i]) * (-ny) + (vy[j] - vy[i]) * nx
-        if rotation:
-            vt -= 0.5 * d * (om[i] + om[j])
-        p += ft * vt
+    for s in range(counts[N_STRIPS]):
+        p += con.strip_part[s]
+    for q in range(counts[N_MAIN], counts[N_PAIRS]):
+        p += _slip_power(
+            q,
+            con.pair_i,
+            con.pair_j,
+            con.pair_ft,
+            par.x,
+            par.y,
+            par.vx,
+            par.vy,
+            par.omega,
+            k.l0,
+            k.width,
+            rotation,
+        )
     return p
 
 

@@ -45,11 +45,14 @@ from .state import (
     GUARD_SCALE,
     GUARD_STOP,
     GUARD_TOLERANCE,
+    MEASURED,
     N_BOOKED,
     N_CAND,
+    N_MAIN,
     N_PAIRS,
     N_REBUILDS,
     N_STEPS,
+    N_STRIPS,
     NEEDED,
     REBUILD,
     STAGE,
@@ -146,17 +149,23 @@ def process_breaks(s, con, par, chunk_breaks):
                 n_pairs += 1
     counts[N_CAND] = n_cand
     counts[N_PAIRS] = n_pairs
+    # the pairs added since the rebuild are done serially: past a quarter of the list, the next
+    # step rebuilds it (in strips)
+    if 4 * (n_pairs - counts[N_MAIN]) > counts[N_MAIN] + 4096:
+        counts[REBUILD] = 1
 
 
 @nb.njit(**JIT)
 def rebuild_pairs(con, par, s, k):
     """Rebuild the pair list; False (and counts[NEEDED] set) where the buffers are too small."""
     counts = con.counts
-    n = build_pairs(con, par, s, k.width, k.l0 + k.skin)
+    n, n_strips = build_pairs(con, par, s, k.width, k.l0 + k.skin)
     if n > con.pair_i.shape[0]:
         counts[NEEDED] = n
         return False
     counts[N_PAIRS] = n
+    counts[N_MAIN] = n
+    counts[N_STRIPS] = n_strips
     counts[N_REBUILDS] += 1
     counts[REBUILD] = 0
     return True
@@ -189,18 +198,20 @@ def rear_dashpot_power(par, bnd, k):
 
 
 @nb.njit(**JIT)
-def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, fracture, contacts):
+def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, fracture, contacts,
+            measure):  # fmt: skip
     """Run up to n_steps steps; returns how many were completed.
 
     Bundles (``kernels.state``): Particles, Slots, Contacts, Constants, Boundary, Books. F must
     hold the forces of the present state on entry (see ``recompute_forces``). It returns early,
     with counts[NEEDED] > 0, when the pair buffers are too small (see the module docstring),
     and with counts[GUARD_STOP] = 1 when the energy error, checked every ``guard_every``
-    completed steps (0: never), exceeds guard[GUARD_TOLERANCE] or is not finite.
+    completed steps (0: never), exceeds guard[GUARD_TOLERANCE] or is not finite. With
+    ``measure`` the last step's bond pass fills books.chunk_sums (and counts[MEASURED]).
     """
     x, y, th, vx, vy, om, fx, fy, tq, inv_mass = par
     counts = con.counts
-    acc, chunk_fracture, chunk_breaks = books
+    acc, chunk_fracture, chunk_breaks, _ = books
     piston_idx, rear_idx = bnd
     dt = k.dt
     h = 0.5 * dt
@@ -227,7 +238,10 @@ def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, f
             if fracture:
                 for c in range(n_chunks):
                     chunk_fracture[c] = 0.0
-            accumulate_bond_forces(s, par, k, books, rotation, fracture)
+            last = measure and done + 1 == n_steps
+            accumulate_bond_forces(s, par, k, books, rotation, fracture, last)
+            if last:
+                counts[MEASURED] = steps + 1
             if fracture:
                 for c in range(n_chunks):
                     acc[ACC_FRACTURE] += chunk_fracture[c]
@@ -354,8 +368,14 @@ def recompute_forces(par, s, con, k, bnd, books, rotation, contacts):
     fx[:] = 0.0
     fy[:] = 0.0
     tq[:] = 0.0
-    scratch = Books(acc, np.zeros_like(books.chunk_fracture), np.zeros_like(books.chunk_breaks))
-    accumulate_bond_forces(s, par, k, scratch, rotation, False)
+    scratch = Books(
+        acc,
+        np.zeros_like(books.chunk_fracture),
+        np.zeros_like(books.chunk_breaks),
+        books.chunk_sums,
+    )
+    accumulate_bond_forces(s, par, k, scratch, rotation, False, True)
+    con.counts[MEASURED] = con.counts[N_STEPS]
     acc[ACC_CONTACT] = 0.0
     if contacts and con.counts[N_PAIRS] > 0:
         acc[ACC_CONTACT] = accumulate_contact_forces(con, par, k, ft_cap, rotation)

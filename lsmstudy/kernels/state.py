@@ -32,9 +32,27 @@ Slots = namedtuple(
 #: Contact candidates and the fixed-capacity pair buffers: ``is_cand`` [n] bool, ``cand`` [n]
 #: int64 (the first counts[N_CAND] are the candidates), ``ref_x``, ``ref_y`` [n] (positions at
 #: the last rebuild, for the skin test), ``pair_i``, ``pair_j`` [cap] int64, ``pair_ft`` [cap]
-#: (tangential force of each pair at the last force evaluation), ``counts`` [N_COUNTS] int64.
+#: (tangential force of each pair at the last force evaluation), ``counts`` [N_COUNTS] int64,
+#: ``strip_start`` [m + 1] int64 and ``strip_part`` [m] float64 (m at least the most strips a
+#: rebuild makes): the pair list is strip by strip, pairs[strip_start[s]:strip_start[s + 1]]
+#: those of strip s (``kernels.contacts``), then the pairs added since the rebuild;
+#: ``strip_min`` [m + 1] the smallest squared pair distance per strip (the last: the added
+#: pairs) at the last force evaluation.
 Contacts = namedtuple(
-    "Contacts", ["is_cand", "cand", "ref_x", "ref_y", "pair_i", "pair_j", "pair_ft", "counts"]
+    "Contacts",
+    [
+        "is_cand",
+        "cand",
+        "ref_x",
+        "ref_y",
+        "pair_i",
+        "pair_j",
+        "pair_ft",
+        "counts",
+        "strip_start",
+        "strip_part",
+        "strip_min",
+    ],
 )
 
 #: Scalars of the run, all float64: time step dt (s), spring constants k_n, k_s (N/m per m),
@@ -65,8 +83,10 @@ Boundary = namedtuple("Boundary", ["piston_idx", "rear_idx"])
 
 #: What the loop books: ``acc`` [N_ACC] (the ledger's booked terms, then the registers below),
 #: ``chunk_fracture`` [n_chunks] and ``chunk_breaks`` [n_chunks] int64 (per-chunk fracture
-#: energy and break count of the present step, summed in chunk order for determinism).
-Books = namedtuple("Books", ["acc", "chunk_fracture", "chunk_breaks"])
+#: energy and break count of the present step, summed in chunk order for determinism),
+#: ``chunk_sums`` [n_chunks, 2] (per chunk, the intact bonds' strain energy and smallest
+#: squared length, from a force pass asked to measure them: see counts[MEASURED]).
+Books = namedtuple("Books", ["acc", "chunk_fracture", "chunk_breaks", "chunk_sums"])
 
 # -- the energy ledger --------------------------------------------------------------------
 #: (name, kind, long name). kind "state": computed from the state when sampled; "booked":
@@ -125,7 +145,10 @@ STAGE = 4  # where an interrupted step resumes (the STAGE_ values below)
 NEEDED = 5  # > 0: the loop stopped because the pair buffers need this capacity
 GUARD_STOP = 6  # 1: the loop stopped because the energy guard failed
 N_STEPS = 7  # steps completed since the start of the run
-N_COUNTS = 8
+N_STRIPS = 8  # strips of the pair list at the last rebuild
+N_MAIN = 9  # pairs in the strip-ordered part of the list (the rest were added since)
+MEASURED = 10  # the step (counts[N_STEPS]) whose force pass filled Books.chunk_sums; -1: none
+N_COUNTS = 11
 
 # -- the energy guard's array (float64) ---------------------------------------------------
 GUARD_E0 = 0  # the initial total of the ledger

@@ -1,0 +1,96 @@
+"""The contact pass on every core (issue 13): the strip-ordered pair list is complete and race
+free, and a heavily fractured porous run is the same to the bit on 1 and on 2 threads."""
+
+import numba
+import numpy as np
+import pytest
+from helpers import TIMING
+
+import lsmstudy
+from lsmstudy.case import resolve_case
+from lsmstudy.kernels.state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS
+from lsmstudy.scene import build_scene
+from lsmstudy.simulation import Simulation
+
+CRUSHED = {
+    "sample": {"length": 0.4e-3, "width": 0.12e-3, "particle_diameter": 10e-6},
+    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 700.0},
+    "voids": {"porosity": 0.15, "diameter": 30e-6},
+    "material": {"friction_coefficient": 0.3},
+    "numerics": {"end_time": 60e-9, "rotation": True},
+    "outputs": {"n_probes": 3},
+    "seed": 3,
+}
+
+
+@pytest.fixture(scope="module")
+def crushed():
+    sim = Simulation(build_scene(resolve_case(CRUSHED)), threads=1)
+    sim.run()
+    return sim
+
+
+def brute_force_pairs(sim) -> set:
+    """Every unbonded pair of candidates nearer than d + skin, by testing them all."""
+    c, k = sim.contacts, sim.constants
+    cand = np.sort(c.cand[: c.counts[N_CAND]])
+    x, y = sim.x[cand], sim.y[cand]
+    dx = x[:, None] - x[None, :]
+    dy = y[:, None] - y[None, :]
+    dy -= k.width * np.rint(dy / k.width)
+    near = dx**2 + dy**2 < (k.l0 + k.skin) ** 2
+    n = sim.x.size
+    bonded = set()
+    for b in np.flatnonzero(sim.state == 1):
+        i, j = b % n, int(sim.slots.bond_j[b])
+        bonded.add((min(i, j), max(i, j)))
+    out = set()
+    for a, b in zip(*np.nonzero(np.triu(near, 1)), strict=True):
+        i, j = int(cand[a]), int(cand[b])
+        if (min(i, j), max(i, j)) not in bonded:
+            out.add((min(i, j), max(i, j)))
+    return out
+
+
+def test_the_crushed_case_is_in_the_regime(crushed):
+    # most bonds broken, most particles candidates, many strips and rebuilds: what the
+    # parallel pass is for
+    assert crushed.damage_fraction() > 0.5
+    assert crushed.counts[N_STRIPS] > 16 and crushed.n_rebuilds > 10
+    assert crushed.counts[N_CAND] > 0.5 * np.count_nonzero(crushed.scene.present)
+
+
+def test_a_rebuild_lists_every_near_unbonded_pair_once(crushed):
+    crushed.recompute_forces()  # rebuilds the list from the present state
+    c = crushed.contacts
+    n = int(c.counts[N_PAIRS])
+    assert c.counts[N_MAIN] == n
+    listed = [(min(i, j), max(i, j)) for i, j in zip(c.pair_i[:n], c.pair_j[:n], strict=True)]
+    assert len(listed) == len(set(listed))  # each pair once
+    assert set(listed) == brute_force_pairs(crushed)
+
+
+def test_strips_of_one_parity_never_share_a_particle(crushed):
+    # the condition for the even (then odd) strips to run in parallel without atomics
+    crushed.recompute_forces()
+    c = crushed.contacts
+    start = c.strip_start[: c.counts[N_STRIPS] + 1]
+    assert start[-1] == c.counts[N_MAIN]
+    for parity in (0, 1):
+        owner = {}
+        for s in range(parity, start.size - 1, 2):
+            for q in range(start[s], start[s + 1]):
+                for p in (int(c.pair_i[q]), int(c.pair_j[q])):
+                    assert owner.setdefault(p, s) == s, (p, owner[p], s)
+
+
+def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.fail("this test needs numba to have at least 2 threads")
+    a = lsmstudy.simulate(CRUSHED, threads=1)
+    b = lsmstudy.simulate(CRUSHED, threads=2)
+    assert float(a["damage_fraction"][-1]) > 0.5
+    for name in a.data_vars:
+        if name in TIMING:
+            continue
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
