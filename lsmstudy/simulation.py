@@ -347,6 +347,7 @@ class Simulation:
         """
         from .diagnostics import VoidRims, assess, end_state, pullback, spall_plane
         from .recorder import Recorder
+        from .snapshots import Snapshots
 
         sc = self.scene
         t_start = _time.perf_counter()
@@ -362,6 +363,7 @@ class Simulation:
         micro = sc.microstructure
         has_voids = micro is not None and micro.voids is not None and micro.voids.n_voids > 0
         rims = VoidRims(self) if has_voids else None
+        snapshots = Snapshots(sc)  # outputs.snapshots: the loop also stops on their steps
         checks: list[tuple[int, Any]] = []
         loop_time = 0.0
         end_reason = "end_time"
@@ -375,11 +377,14 @@ class Simulation:
                     (self.step // per_sample + 1) * per_sample,
                     (self.step // per_check + 1) * per_check,
                     n_max,
+                    snapshots.next_step(self.step) or n_max,
                 )
                 t0 = _time.perf_counter()
                 self.advance(target - self.step, target % per_sample == 0 or target == n_max)
                 loop_time += _time.perf_counter() - t0
                 last = self.step == n_max
+                if snapshots.due(self.step):
+                    snapshots.take(self)
                 sampled = self.step % per_sample == 0 or last
                 if sampled:
                     self._sample(recorder, tolerance)
@@ -399,6 +404,9 @@ class Simulation:
         settled, rate = self._settled(checks, window), self._damage_rate(checks, window)
         data, coords = recorder.arrays()
         end_state(self, final, data, coords)
+        snap_data, snap_coords = snapshots.arrays()
+        data.update(snap_data)
+        coords.update(snap_coords)
         du, sigma, spall_note = pullback(
             coords["time"],
             data["free_surface_velocity"],
