@@ -37,6 +37,25 @@ def _csr(lists, dtype) -> tuple[np.ndarray, np.ndarray]:
     return flat.astype(dtype), start
 
 
+def _whole_rows(sim, members) -> tuple[np.ndarray, np.ndarray]:
+    """Each probe's lattice rows (CSR) where its particles are the target's sites of whole rows,
+    so that its bonds' virial is the rows' (``Books.row_virial``); else empty (the slots' path).
+
+    A slot's weight is 1/2 per end in the slab; a row's virial holds half of each slot with an
+    end in it: the two agree when the slab is whole rows."""
+    lat = sim.scene.lattice
+    is_target = sim.scene.is_target
+    rows = []
+    for m in members:
+        r = np.unique(np.asarray(m) // lat.n_cols)
+        whole = np.flatnonzero(is_target.reshape(lat.n_rows, lat.n_cols)[r].ravel())
+        sites = (r[:, None] * lat.n_cols + np.arange(lat.n_cols)).ravel()[whole]
+        if not np.array_equal(np.sort(np.asarray(m)), sites):
+            return np.zeros(0, np.int64), np.zeros(1, np.int64)
+        rows.append(r)
+    return _csr(rows, np.int64)
+
+
 class Recorder:
     """Collects samples of a Simulation; ``arrays()`` gives the dataset's time series.
 
@@ -55,12 +74,14 @@ class Recorder:
             self._slots, self._slot_start = _csr(p.bonds, np.int64)
             self._weights = np.concatenate(p.weights) if p.weights else np.zeros(0)
             self._slab = p.slab.astype(np.int64)
+            self._rows, self._row_start = _whole_rows(sim, p.members)
             self._per_member = 1.0 / (p.area * np.maximum(np.diff(self._member_start), 1))
         else:
             self._members = self._slots = np.zeros(0, np.int64)
             self._member_start = self._slot_start = np.zeros(1, np.int64)
             self._weights = np.zeros(0)
             self._slab = np.full(n, -1, np.int64)
+            self._rows, self._row_start = np.zeros(0, np.int64), np.zeros(1, np.int64)
         self._target = np.ascontiguousarray(sim.target_bond)
         self._n_target = sim.n_target_bonds0
         self._out = np.zeros(6 + 2 * (self._member_start.size - 1))
@@ -106,6 +127,8 @@ class Recorder:
             self._slots,
             self._weights,
             self._slot_start,
+            self._rows,
+            self._row_start,
             self._slab,
             out,
         )

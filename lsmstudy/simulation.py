@@ -182,7 +182,9 @@ class Simulation:
             np.asarray(scene.piston_idx, np.int64), np.asarray(scene.rear_idx, np.int64)
         )
         n_chunks = scene.chunk_rows.size - 1
-        self.books = Books(z(N_ACC), z(n_chunks), z(n_chunks, np.int64), z((n_chunks, 2)))
+        self.books = Books(
+            z(N_ACC), z(n_chunks), z(n_chunks, np.int64), z((n_chunks, 2)), z(int(lat.n_rows))
+        )
         # the energy guard inside the loop: off until a run has taken its first sample
         self.guard = z(N_GUARD)
         self.guard_every = 0

@@ -94,3 +94,25 @@ def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
         if name in TIMING:
             continue
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_a_sample_from_the_force_pass_equals_one_computed_afresh(crushed):
+    # the step before a sample measures the bonds' strain energy, shortest bond and the probes'
+    # rows' virial in its force pass; a sample without it computes them from the positions (the
+    # exact path, and the probes' slots one by one). Both must give the same numbers
+    from lsmstudy.kernels.state import MEASURED, N_STEPS
+    from lsmstudy.recorder import Recorder
+
+    sim = crushed
+    rec = Recorder(sim)
+    assert rec._row_start[-1] > 0  # the probes are whole rows: the fast path is taken
+    sim.advance(3, measure=True)
+    assert sim.counts[MEASURED] == sim.counts[N_STEPS]
+    rec.sample(sim)
+    sim.counts[MEASURED] = -1
+    rec.sample(sim)
+    for name, values in rec.columns.items():
+        np.testing.assert_allclose(values[-2], values[-1], rtol=1e-9, atol=0, err_msg=name)
+    np.testing.assert_allclose(rec.probe_stress[-2], rec.probe_stress[-1], rtol=1e-9)
+    np.testing.assert_allclose(rec.probe_velocity[-2], rec.probe_velocity[-1], rtol=0)
+    assert np.abs(rec.probe_stress[-1]).max() > 1e6  # the probes carry stress (Pa)

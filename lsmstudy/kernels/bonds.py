@@ -175,9 +175,10 @@ def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, sta
                k_n, k_s, l0, width, rotation, fracture, energy, gx, gy, gt, ge, gb):  # fmt: skip
     """All slots of direction k of one row: forces on both ends.
 
-    Returns (fracture energy, bonds broken, strain energy, smallest squared length), the last
-    two over the bonds intact after this pass and only with ``energy`` (else 0 and inf). The row
-    buffers gx.. hold one direction at a time, so that they stay in L1.
+    Returns (fracture energy, bonds broken, strain energy, smallest squared length, virial sum
+    r_x F_x), the last three over the bonds intact after this pass and only with ``energy``
+    (else 0, inf and 0). The row buffers gx.. hold one direction at a time, so that they stay
+    in L1.
     """
     lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
     jrow = base if k == 0 else base + C
@@ -261,22 +262,26 @@ def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, fx, fy, tq, sta
         _scatter(edge, edge + 1, jrow + eoff, gx, gy, gt, fx, fy, tq, rotation)
     u = 0.0
     m2 = np.inf
+    vir = 0.0
     if energy:
-        # the forces are scattered: gx is free for scratch
-        u, m2 = _strain(k, lo, hi, base, jrow + off, 0.0, n, x, y, state, k_n, l0, ge, gx)
+        # the forces are scattered: gy is free for scratch (and gx is overwritten)
+        u, m2, vir = _strain(k, lo, hi, base, jrow + off, 0.0, n, x, y, state, k_n, l0, ge, gx,
+                             gy)  # fmt: skip
         if edge >= 0:
-            u2, m22 = _strain(k, edge, edge + 1, base, jrow + eoff, img * width, n, x, y, state,
-                              k_n, l0, ge, gx)  # fmt: skip
+            u2, m22, v2 = _strain(k, edge, edge + 1, base, jrow + eoff, img * width, n, x, y,
+                                  state, k_n, l0, ge, gx, gy)  # fmt: skip
             u += u2
             m2 = min(m2, m22)
-    return e_frac, n_new, u, m2
+            vir += v2
+    return e_frac, n_new, u, m2, vir
 
 
 @nb.njit(**JIT)
-def _strain(k, lo, hi, i0, j0, shift, n, x, y, state, k_n, l0, ge, gl):
+def _strain(k, lo, hi, i0, j0, shift, n, x, y, state, k_n, l0, ge, gx, gl):
     """(strain energy, smallest squared length) of the intact slots of columns lo..hi-1, from
     ge (what the criterion counts: 1/2 k_n max(dn, 0)^2 + 1/2 k_s ds^2) and the compressed
-    normal part 1/2 k_n min(dn, 0)^2, which the criterion leaves out. gl is scratch.
+    normal part 1/2 k_n min(dn, 0)^2, which the criterion leaves out, and the slots' virial
+    sum r_x F_x (gx: each slot's force on its near end; the probes' stress). gl is scratch.
 
     A vectorised loop fills the columns, then sums in four interleaved partial sums (in a fixed
     order: the same bits every time)."""
@@ -291,8 +296,9 @@ def _strain(k, lo, hi, i0, j0, shift, n, x, y, state, k_n, l0, ge, gl):
         l2 = rx * rx + ry * ry
         dc = min(math.sqrt(l2) - l0, 0.0)
         ge[u] = (ge[u] + 0.5 * k_n * dc * dc) * st
+        gx[u] = rx * gx[u] * st
         gl[u] = l2 if st > 0.0 else np.inf
-    return _sum4(ge, lo, hi), _min4(gl, lo, hi)
+    return _sum4(ge, lo, hi), _min4(gl, lo, hi), _sum4(gx, lo, hi)
 
 
 @nb.njit(inline="always", **JIT)
@@ -351,10 +357,12 @@ def _aligned(m):
 @nb.njit(**JIT)
 def _chunk(
     ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx,
-    fy, tq, k_n, k_s, l0, width, rotation, fracture, energy,
+    fy, tq, k_n, k_s, l0, width, rotation, fracture, energy, row_virial,
 ):  # fmt: skip
     """Bond forces of one chunk of rows; returns (fracture energy, bonds broken, strain energy,
-    smallest squared length), the last two with ``energy`` only.
+    smallest squared length), the last two with ``energy`` only; with ``energy`` each slot's
+    r_x F_x goes half to the row of each of its ends in row_virial (rows of the next chunk too:
+    the other parity's, so no two threads write one row).
 
     ``rotation`` is a compile-time constant in each caller below: a run-time flag inside the
     row loops keeps the compiler from vectorising them (likewise fracture is tested
@@ -377,7 +385,7 @@ def _chunk(
         base = r * C
         # the last row has no slots to a next row (directions 1 and 2)
         for k in range(3 if r + 1 < n_rows else 1):
-            e, m, du, dm2 = _direction(
+            e, m, du, dm2, vir = _direction(
                 k,
                 odd,
                 base,
@@ -410,6 +418,9 @@ def _chunk(
             n_new += m
             u += du
             m2 = min(m2, dm2)
+            if energy:
+                row_virial[r] += 0.5 * vir
+                row_virial[r + 1 if k > 0 else r] += 0.5 * vir
     return e_frac, n_new, u, m2
 
 
@@ -417,6 +428,7 @@ def _chunk(
 def _bonds_norot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
     tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
+    row_virial,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
@@ -445,6 +457,7 @@ def _bonds_norot(
                 False,
                 fracture,
                 energy,
+                row_virial,
             )
             chunk_fracture[ch] += e
             chunk_breaks[ch] += m
@@ -457,6 +470,7 @@ def _bonds_norot(
 def _bonds_rot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
     tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
+    row_virial,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
@@ -485,6 +499,7 @@ def _bonds_rot(
                 True,
                 fracture,
                 energy,
+                row_virial,
             )
             chunk_fracture[ch] += e
             chunk_breaks[ch] += m
@@ -502,7 +517,8 @@ def accumulate_bond_forces(s, p, k, books, rotation, fracture, energy):
     reaches e_break[b] breaks in this call (state 2) and exerts no force; its energy is added
     to books.chunk_fracture[c] and the count to books.chunk_breaks[c]. With ``energy``, each
     chunk's strain energy and smallest squared length of the bonds intact after the pass go to
-    books.chunk_sums[c] (what an output sample reads). Velocities enter only through the
+    books.chunk_sums[c] and each row's half of its slots' r_x F_x to books.row_virial (what an
+    output sample reads). Velocities enter only through the
     dashpot (k.gamma > 0).
     """
     args = (
@@ -529,7 +545,10 @@ def accumulate_bond_forces(s, p, k, books, rotation, fracture, energy):
         books.chunk_fracture,
         books.chunk_breaks,
         books.chunk_sums,
+        books.row_virial,
     )
+    if energy:
+        books.row_virial[:] = 0.0
     if rotation:
         _bonds_rot(*args)
     else:

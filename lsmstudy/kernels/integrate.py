@@ -211,7 +211,7 @@ def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, f
     """
     x, y, th, vx, vy, om, fx, fy, tq, inv_mass = par
     counts = con.counts
-    acc, chunk_fracture, chunk_breaks, _ = books
+    acc, chunk_fracture, chunk_breaks, _, _ = books
     piston_idx, rear_idx = bnd
     dt = k.dt
     h = 0.5 * dt
@@ -373,6 +373,7 @@ def recompute_forces(par, s, con, k, bnd, books, rotation, contacts):
         np.zeros_like(books.chunk_fracture),
         np.zeros_like(books.chunk_breaks),
         books.chunk_sums,
+        books.row_virial,
     )
     accumulate_bond_forces(s, par, k, scratch, rotation, False, True)
     con.counts[MEASURED] = con.counts[N_STEPS]

@@ -260,10 +260,12 @@ def pair_sums(con, par, k, slab, n_probes):
 
 @nb.njit(**JIT)
 def take(par, s, con, k, books, rotation, contacts, target, rear_idx, members, member_start,
-         slots, weights, slot_start, slab, out):  # fmt: skip
+         slots, weights, slot_start, rows, row_start, slab, out):  # fmt: skip
     """One sample into ``out`` (see the module docstring). ``members``/``member_start`` and
     ``slots``/``weights``/``slot_start`` list each probe's particles and its slots with their
-    weights (CSR); ``slab`` [n] is each particle's probe (-1: none)."""
+    weights (CSR); ``slab`` [n] is each particle's probe (-1: none). Where each probe's
+    particles are whole lattice rows (``rows``/``row_start``, CSR; empty: they are not) and the
+    last force pass measured them, the bonds' virial is read from books.row_virial."""
     sums = chunk_sums(par, s, con, k, books, target, rotation)
     out[S_KINETIC] = sums[0]
     out[S_STRAIN] = sums[1]
@@ -284,12 +286,18 @@ def take(par, s, con, k, books, rotation, contacts, target, rear_idx, members, m
     out[S_FREE_SURFACE] = v / rear_idx.shape[0]
     x, y, th = par.x, par.y, par.theta
     n = x.shape[0]
+    by_rows = row_start[-1] > 0 and con.counts[MEASURED] == con.counts[N_STEPS]
     for p in range(n_probes):
         v = 0.0
         for q in range(member_start[p], member_start[p + 1]):
             v += vx[members[q]]
         out[SAMPLE_SIZE + p] = v / max(member_start[p + 1] - member_start[p], 1)
         w = 0.0
+        if by_rows:
+            for q in range(row_start[p], row_start[p + 1]):
+                w += books.row_virial[rows[q]]
+            out[SAMPLE_SIZE + n_probes + p] = w + vir[p]
+            continue
         for q in range(slot_start[p], slot_start[p + 1]):
             b = slots[q]
             if s.state[b] != 1:

@@ -85,8 +85,10 @@ Boundary = namedtuple("Boundary", ["piston_idx", "rear_idx"])
 #: ``chunk_fracture`` [n_chunks] and ``chunk_breaks`` [n_chunks] int64 (per-chunk fracture
 #: energy and break count of the present step, summed in chunk order for determinism),
 #: ``chunk_sums`` [n_chunks, 2] (per chunk, the intact bonds' strain energy and smallest
-#: squared length, from a force pass asked to measure them: see counts[MEASURED]).
-Books = namedtuple("Books", ["acc", "chunk_fracture", "chunk_breaks", "chunk_sums"])
+#: squared length, from a force pass asked to measure them: see counts[MEASURED]) and
+#: ``row_virial`` [n_rows] (from the same pass: per lattice row, half of r_x F_x of each slot
+#: with an end in the row).
+Books = namedtuple("Books", ["acc", "chunk_fracture", "chunk_breaks", "chunk_sums", "row_virial"])
 
 # -- the energy ledger --------------------------------------------------------------------
 #: (name, kind, long name). kind "state": computed from the state when sampled; "booked":
