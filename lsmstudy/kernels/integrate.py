@@ -112,41 +112,61 @@ def kinetic_energy(par, k, rotation):
     return e
 
 
+@nb.njit(parallel=True, **JIT)
+def _collect_breaks(s, chunk_breaks, start, found):
+    """found[start[c]:start[c + 1]] = the slots of chunk c broken in this step (state 2 -> 0),
+    direction by direction, site by site; the chunks in parallel."""
+    chunk_rows, n_cols, state = s.chunk_rows, s.n_cols, s.state
+    n = state.shape[0] // 3
+    for c in nb.prange(chunk_rows.shape[0] - 1):
+        if chunk_breaks[c] == 0:
+            continue
+        m = start[c]
+        for k in range(3):
+            for i in range(chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols):
+                b = k * n + i
+                if state[b] == 2:
+                    state[b] = 0
+                    found[m] = b
+                    m += 1
+        chunk_breaks[c] = 0
+
+
 @nb.njit(**JIT)
 def process_breaks(s, con, par, chunk_breaks):
     """Hand bonds broken in this step (state 2) to the contact list at once.
 
     Both ends become candidates (their skin reference is their present position). The caller
-    has made sure the pair buffers have room.
+    has made sure the pair buffers have room. The chunks are searched in parallel, and the
+    bonds handed over in chunk order (the same list on any number of threads).
     """
-    chunk_rows, n_cols, bond_j, state = s.chunk_rows, s.n_cols, s.bond_j, s.state
+    bond_j = s.bond_j
     is_cand, cand, ref_x, ref_y = con.is_cand, con.cand, con.ref_x, con.ref_y
     pair_i, pair_j, counts = con.pair_i, con.pair_j, con.counts
     x, y = par.x, par.y
     n = x.shape[0]
+    n_chunks = chunk_breaks.shape[0]
+    start = np.zeros(n_chunks + 1, np.int64)
+    for c in range(n_chunks):
+        start[c + 1] = start[c] + chunk_breaks[c]
+    found = np.empty(start[n_chunks], np.int64)
+    _collect_breaks(s, chunk_breaks, start, found)
     n_cand = counts[N_CAND]
     n_pairs = counts[N_PAIRS]
-    for c in range(chunk_rows.shape[0] - 1):
-        if chunk_breaks[c] == 0:
-            continue
-        chunk_breaks[c] = 0
-        for k in range(3):
-            for i in range(chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols):
-                b = k * n + i
-                if state[b] != 2:
-                    continue
-                state[b] = 0
-                j = np.int64(bond_j[b])
-                for q in (np.int64(i), j):
-                    if not is_cand[q]:
-                        is_cand[q] = True
-                        cand[n_cand] = q
-                        n_cand += 1
-                        ref_x[q] = x[q]
-                        ref_y[q] = y[q]
-                pair_i[n_pairs] = min(i, j)
-                pair_j[n_pairs] = max(i, j)
-                n_pairs += 1
+    for q in range(found.shape[0]):
+        b = found[q]
+        i = b % n
+        j = np.int64(bond_j[b])
+        for p in (i, j):
+            if not is_cand[p]:
+                is_cand[p] = True
+                cand[n_cand] = p
+                n_cand += 1
+                ref_x[p] = x[p]
+                ref_y[p] = y[p]
+        pair_i[n_pairs] = min(i, j)
+        pair_j[n_pairs] = max(i, j)
+        n_pairs += 1
     counts[N_CAND] = n_cand
     counts[N_PAIRS] = n_pairs
     # the pairs added since the rebuild are done serially: past a quarter of the list, the next
