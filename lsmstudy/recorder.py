@@ -9,6 +9,16 @@ from __future__ import annotations
 import numpy as np
 
 from .diagnostics import make_probes
+from .kernels.sample import (
+    S_BROKEN,
+    S_FINITE,
+    S_FREE_SURFACE,
+    S_KINETIC,
+    S_MIN_SEPARATION,
+    S_STRAIN,
+    SAMPLE_SIZE,
+    take,
+)
 from .kernels.state import ACC_CONTACT, BOOKED, BOOKED_PENDING, GUARD_E0, GUARD_SCALE, LEDGER
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
@@ -84,7 +94,7 @@ class Recorder:
             self._rows, self._row_start = np.zeros(0, np.int64), np.zeros(1, np.int64)
         self._target = np.ascontiguousarray(sim.target_bond)
         self._n_target = sim.n_target_bonds0
-        self._out = np.zeros(6 + 2 * (self._member_start.size - 1))
+        self._out = np.zeros(SAMPLE_SIZE + 2 * (self._member_start.size - 1))
         self.time: list[float] = []
         self.columns: dict[str, list[float]] = {k: [] for k in SERIES}
         self.probe_velocity: list[np.ndarray] = []
@@ -99,17 +109,6 @@ class Recorder:
 
         The initial total and the error's running scale live in the simulation's guard array,
         which the checks inside the compiled loop update too: one state for both."""
-        from .kernels.sample import (
-            S_BROKEN,
-            S_FINITE,
-            S_FREE_SURFACE,
-            S_KINETIC,
-            S_MIN_SEPARATION,
-            S_STRAIN,
-            SAMPLE_SIZE,
-            take,
-        )
-
         sc = sim.scene
         out = self._out
         take(
