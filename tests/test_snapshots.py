@@ -130,3 +130,76 @@ def test_front_depth_is_the_contiguous_severe_run_from_the_face():
     )
     np.testing.assert_allclose(front_depth(ds), [12 * h, 24 * h])
     np.testing.assert_allclose(front_depth(ds, threshold=0.95), [0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def runs_with_and_without():
+    import lsmstudy
+
+    end = 30e-9
+    plain = porous_case()
+    plain["numerics"] = {"end_time": end}
+    with_snaps = porous_case(snapshots=[10e-9, 20.03e-9, end])
+    with_snaps["numerics"] = {"end_time": end}
+    return lsmstudy.simulate(plain), lsmstudy.simulate(with_snaps)
+
+
+def test_a_run_stops_on_each_snapshot_step_without_changing_its_numbers(runs_with_and_without):
+    plain, snap = runs_with_and_without
+    dt = float(snap.time_step)
+    t = snap.snapshot_time.values
+    assert np.all(np.abs(t - [10e-9, 20.03e-9, 30e-9]) <= 0.5 * dt + 1e-18)
+    assert np.all(np.abs(t / dt - np.rint(t / dt)) < 1e-6)  # on a step
+    for name in ("free_surface_velocity", "damage_fraction", "probe_stress", "damage_profile"):
+        np.testing.assert_array_equal(snap[name].values, plain[name].values)
+    # the last snapshot is the end state
+    np.testing.assert_array_equal(snap.snapshot_damage.values[-1], snap.particle_damage.values)
+    # damage only grows, and the front moves into the sample
+    dmg = np.nan_to_num(snap.snapshot_damage.values)
+    assert np.all(dmg[1:] >= dmg[:-1])
+    assert dmg[0].sum() < dmg[-1].sum()
+
+
+def test_snapshots_are_stored_compressed_and_read_back_as_written(runs_with_and_without, tmp_path):
+    from lsmstudy.dataset import open_dataset, write_netcdf
+
+    _, snap = runs_with_and_without
+    path = write_netcdf(snap, tmp_path / "case.nc")
+    back = open_dataset(path)
+    for name in ("snapshot_x", "snapshot_damage", "snapshot_stress"):
+        assert back[name].dtype == np.float32
+        assert back[name].encoding.get("zlib") is True
+        np.testing.assert_array_equal(back[name].values, snap[name].values)
+    np.testing.assert_array_equal(back.snapshot_time.values, snap.snapshot_time.values)
+    import netCDF4
+
+    with netCDF4.Dataset(path) as nc:
+        filters = nc["snapshot_stress"].filters()
+        assert filters["zlib"] and filters["shuffle"] and filters["complevel"] == 4
+        assert nc["snapshot_stress"].dtype == np.float32
+        assert not nc["particle_damage"].filters()["zlib"]  # only the snapshots
+
+
+def test_maps_draw_every_particle_as_a_disk_of_its_diameter(runs_with_and_without):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lsmstudy.snapshots import draw_snapshots
+
+    _, snap = runs_with_and_without
+    fig, axes = plt.subplots(3, 1, squeeze=False)
+    mappable, label = draw_snapshots(axes, [snap], "damage")
+    coll = axes[0, 0].collections[0]
+    n = snap.sizes["particle"]
+    width = 12 * D  # the strip as built
+    y = np.mod(snap.snapshot_y.values[0].astype(float), width)
+    seam = np.count_nonzero((y < D / 2) | (y > width - D / 2))
+    offsets = coll.get_offsets()
+    assert len(offsets) == n + seam > n  # every particle, and the seam's disks twice
+    np.testing.assert_allclose(offsets[:n, 0], snap.snapshot_x.values[0] * 1e3, rtol=1e-6)
+    # widths in data units (mm): the particle diameter
+    np.testing.assert_allclose(coll._widths * 2, D * 1e3)  # matplotlib stores half-widths
+    assert "damage" in label and mappable.norm.vmax == 1.0
+    plt.close(fig)
