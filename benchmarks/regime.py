@@ -1,15 +1,17 @@
 """Speed in the paper's regime: a porous alumina sample that fractures heavily, on 1 and 2 threads.
 
 The scene of issue 13: alumina, L 2 mm, W 1 mm, d 10 um, a 0.5 mm flyer at 500 m/s, porosity
-0.1 with 50 um voids, seed 1 (26,670 particles), run for ``--end-time`` (400 ns: about 4,000
-steps; the share of target bonds broken at the end is printed). Each run is a whole case
+0.1 with 50 um voids, seed 1 (26,670 particles), run for ``--end-time`` (400 ns: 4,163 steps,
+by which 60 % of the target's bonds are broken; the share is printed). Each run is a whole case
 (``run_case``: the compiled loop, the output samples and the end-state checks, not the set-up);
 it prints the medians over ``--repeats`` of
 
 - ``loop``: particle-steps per second of the compiled loop alone (the dataset's
   ``particle_steps_per_second``);
 - ``wall``: particle-steps per second of the whole run, samples and checks included;
-- ``samples``: the share of the run's wall time spent outside the compiled loop;
+- ``samples``: the share of the run's wall time spent taking the output samples (with their
+  validity checks), and the share spent outside the compiled loop in all (samples, the
+  end-state checks every quarter window, the set-up of the forces and the end state);
 
 for the scene as it is, for the same scene with ``criterion = "none"`` (the elastic reference of
 the target "at least 0.75 of the elastic throughput") and, with ``--few-samples``, with 20
@@ -52,6 +54,15 @@ def case(criterion: str = "griffith", end_time: float = 400e-9, interval=None) -
 def run_once(c: dict, threads: int) -> dict:
     scene = build_scene(resolve_case(c))
     sim = Simulation(scene, threads=threads)
+    spent = [0.0]
+    sample = sim._sample
+
+    def timed_sample(*args):
+        t = time.perf_counter()
+        sample(*args)
+        spent[0] += time.perf_counter() - t
+
+    sim._sample = timed_sample
     t0 = time.perf_counter()
     out = sim.run()
     wall = time.perf_counter() - t0
@@ -60,7 +71,8 @@ def run_once(c: dict, threads: int) -> dict:
     return {
         "loop": d["particle_steps_per_second"],
         "wall": ps / wall,
-        "samples": 1.0 - d["loop_time"] / wall,
+        "outside": 1.0 - d["loop_time"] / wall,
+        "samples": spent[0] / wall,
         "broken": float(d["damage_fraction"][-1]),
         "n_steps": int(d["n_steps"]),
         "n_particles": int(d["n_particles"]),
@@ -71,7 +83,7 @@ def run_once(c: dict, threads: int) -> dict:
 
 
 def medians(runs: list[dict]) -> dict:
-    keys = ("loop", "wall", "samples")
+    keys = ("loop", "wall", "outside", "samples")
     out = {k: statistics.median(r[k] for r in runs) for k in keys}
     out.update({k: runs[0][k] for k in runs[0] if k not in keys})
     return out
@@ -80,7 +92,8 @@ def medians(runs: list[dict]) -> dict:
 def report(label: str, m: dict) -> None:
     print(
         f"  {label:<34s} loop {m['loop'] / 1e6:6.1f} M/s  wall {m['wall'] / 1e6:6.1f} M/s  "
-        f"outside the loop {100 * m['samples']:4.1f} %  ({m['n_samples']} samples, "
+        f"samples {100 * m['samples']:4.1f} %, all outside the loop {100 * m['outside']:4.1f} %  "
+        f"({m['n_samples']} samples, "
         f"{m['n_steps']} steps, {m['broken'] * 100:.0f} % broken, {m['rebuilds']} rebuilds)"
     )
 
@@ -103,11 +116,18 @@ def profile(sim: Simulation, threads: int, steps: int = 50) -> None:
         return (time.perf_counter() - t0) / steps
 
     save = np.array(s.state)
+
+    def bond_pass():
+        s.state[:] = save  # the same bonds break in every timed call
+        bonds.accumulate_bond_forces(s, par, k, books, rot, True, False)
+
+    sim.advance(1)
+    while not integrate.rebuild_pairs(con, par, s, k):  # room for the timed rebuilds
+        sim._grow_pairs()
+        con = sim.contacts
     parts = {
         "whole step": lambda: sim.advance(1),
-        "bond forces + fracture": lambda: bonds.accumulate_bond_forces(
-            s, par, k, books, rot, True, False
-        ),
+        "bond forces + fracture": bond_pass,
         "contact forces": lambda: contacts.accumulate_contact_forces(con, par, k, cap, rot),
         "friction power": lambda: contacts.friction_power(con, par, k, rot),
         "pair-list rebuild": lambda: integrate.rebuild_pairs(con, par, s, k),
@@ -116,7 +136,6 @@ def profile(sim: Simulation, threads: int, steps: int = 50) -> None:
         ),
     }
     out = {name: timed(f) for name, f in parts.items()}
-    s.state[:] = save
     print(
         f"  {threads} thread(s), {int(con.counts[0])} candidates, {int(con.counts[1])} pairs: "
         + ", ".join(f"{name} {1e3 * t:.3f} ms" for name, t in out.items())

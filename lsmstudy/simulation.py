@@ -252,7 +252,9 @@ class Simulation:
         """n_steps steps of the compiled loop, growing the pair buffers when it asks.
 
         ``measure``: the last step's force pass also measures what an output sample reads
-        (``Books.chunk_sums``), which then costs almost nothing."""
+        (``Books.chunk_sums``, ``row_virial``), which then costs almost nothing. Code that edits
+        the state between steps must call ``recompute_forces`` (which measures anew) before a
+        sample, or the sample reads the measurement of the unedited state."""
         _, _, integ = _kernels()
         sc = self.scene
         done = 0

@@ -1,6 +1,8 @@
 """The contact pass on every core (issue 13): the strip-ordered pair list is complete and race
 free, and a heavily fractured porous run is the same to the bit on 1 and on 2 threads."""
 
+import copy
+
 import numba
 import numpy as np
 import pytest
@@ -60,28 +62,62 @@ def test_the_crushed_case_is_in_the_regime(crushed):
     assert crushed.counts[N_CAND] > 0.5 * np.count_nonzero(crushed.scene.present)
 
 
-def test_a_rebuild_lists_every_near_unbonded_pair_once(crushed):
-    crushed.recompute_forces()  # rebuilds the list from the present state
-    c = crushed.contacts
+def check_pair_list(sim):
+    """The rebuilt list holds exactly the brute-force pairs, each once, and strips of one
+    parity share no particle (the condition for running them in parallel without atomics)."""
+    sim.recompute_forces()  # rebuilds the list from the present state
+    c = sim.contacts
     n = int(c.counts[N_PAIRS])
     assert c.counts[N_MAIN] == n
     listed = [(min(i, j), max(i, j)) for i, j in zip(c.pair_i[:n], c.pair_j[:n], strict=True)]
     assert len(listed) == len(set(listed))  # each pair once
-    assert set(listed) == brute_force_pairs(crushed)
-
-
-def test_strips_of_one_parity_never_share_a_particle(crushed):
-    # the condition for the even (then odd) strips to run in parallel without atomics
-    crushed.recompute_forces()
-    c = crushed.contacts
+    assert set(listed) == brute_force_pairs(sim)
     start = c.strip_start[: c.counts[N_STRIPS] + 1]
-    assert start[-1] == c.counts[N_MAIN]
+    assert start[0] == 0 and start[-1] == n and np.all(np.diff(start) >= 0)
     for parity in (0, 1):
         owner = {}
         for s in range(parity, start.size - 1, 2):
             for q in range(start[s], start[s + 1]):
                 for p in (int(c.pair_i[q]), int(c.pair_j[q])):
                     assert owner.setdefault(p, s) == s, (p, owner[p], s)
+
+
+def test_a_rebuild_lists_every_near_unbonded_pair_once_in_race_free_strips(crushed):
+    check_pair_list(crushed)
+
+
+@pytest.mark.parametrize("width", [32e-6, 40e-6])
+def test_narrow_strips_one_and_three_cells_across(width):
+    # 32 um holds two cells of d + skin across (not periodic in the cells: one column), 40 um
+    # three (periodic, every cell a neighbour of every other)
+    case = copy.deepcopy(CRUSHED)
+    case["sample"]["width"] = width
+    case["voids"] = {"porosity": 0.0}
+    case["numerics"]["end_time"] = 20e-9
+    sim = Simulation(build_scene(resolve_case(case)), threads=1)
+    sim.run()
+    assert sim.counts[N_CAND] > 50
+    check_pair_list(sim)
+
+
+def test_strips_capped_by_their_array_widen_and_stay_exact(crushed):
+    sim = copy.deepcopy(crushed)
+    for m in (1, 2, 3, 5):
+        sim.contacts = sim.contacts._replace(
+            strip_start=np.zeros(m + 1, np.int64), strip_part=np.zeros(m), strip_min=np.zeros(m + 1)
+        )
+        check_pair_list(sim)
+        assert sim.counts[N_STRIPS] == m
+
+
+def test_measuring_for_a_sample_leaves_the_trajectory_unchanged(crushed):
+    a, b = copy.deepcopy(crushed), copy.deepcopy(crushed)
+    for _ in range(40):
+        a.advance(1)
+        b.advance(1, measure=True)
+    for name in ("x", "y", "vx", "vy", "om", "state"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_array_equal(a.acc, b.acc)
 
 
 def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
@@ -96,23 +132,37 @@ def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
 
 
-def test_a_sample_from_the_force_pass_equals_one_computed_afresh(crushed):
+def test_a_sample_from_the_force_pass_equals_the_state_s_own_numbers(crushed):
     # the step before a sample measures the bonds' strain energy, shortest bond and the probes'
     # rows' virial in its force pass; a sample without it computes them from the positions (the
-    # exact path, and the probes' slots one by one). Both must give the same numbers
+    # exact path, and the probes' slots one by one). Both must give what the state's own
+    # (plain, serial) methods give
+    from lsmstudy.diagnostics import free_surface_velocity, probe_velocity
     from lsmstudy.kernels.state import MEASURED, N_STEPS
     from lsmstudy.recorder import Recorder
 
-    sim = crushed
+    sim = copy.deepcopy(crushed)
     rec = Recorder(sim)
     assert rec._row_start[-1] > 0  # the probes are whole rows: the fast path is taken
     sim.advance(3, measure=True)
     assert sim.counts[MEASURED] == sim.counts[N_STEPS]
+    energies = sim.energies()
+    stress = sim.probe_stress(rec.probes)
+    assert np.abs(stress).max() > 1e6  # the probes carry stress (Pa)
+    for fresh in (False, True):
+        if fresh:
+            sim.counts[MEASURED] = -1
+        rec.sample(sim)
+        for name, value in energies.items():
+            np.testing.assert_allclose(rec.columns[name][-1], value, rtol=1e-12, err_msg=name)
+        assert rec.columns["damage_fraction"][-1] == sim.damage_fraction()
+        assert rec.columns["free_surface_velocity"][-1] == free_surface_velocity(
+            sim.vx, sim.scene.rear_idx
+        )
+        np.testing.assert_allclose(rec.probe_stress[-1], stress, rtol=1e-12)
+        np.testing.assert_allclose(rec.probe_velocity[-1], probe_velocity(sim.vx, rec.probes))
+        assert rec.min_separation == pytest.approx(sim.min_separation(), rel=1e-14)
+        assert rec.finite
+    sim.vy[7] = np.nan
     rec.sample(sim)
-    sim.counts[MEASURED] = -1
-    rec.sample(sim)
-    for name, values in rec.columns.items():
-        np.testing.assert_allclose(values[-2], values[-1], rtol=1e-9, atol=0, err_msg=name)
-    np.testing.assert_allclose(rec.probe_stress[-2], rec.probe_stress[-1], rtol=1e-9)
-    np.testing.assert_allclose(rec.probe_velocity[-2], rec.probe_velocity[-1], rtol=0)
-    assert np.abs(rec.probe_stress[-1]).max() > 1e6  # the probes carry stress (Pa)
+    assert not rec.finite

@@ -96,6 +96,9 @@ def test_porous_samples_shield_their_far_half(runs):
     assert ends.count("settled") >= 2, ends
     for ds in porous:
         assert int(ds.settled) == (ds.attrs["end_reason"] == "settled")
+        if not int(ds.settled):  # still cracking, but slowly: under 1 % of the bonds a window
+            window = 2 * LENGTH / float(ds.longitudinal_wave_speed)
+            assert abs(float(ds.final_damage_rate)) * window < 0.01
         prof = ds.damage_profile.values  # the profile falls from the face to the rear
         assert np.nanmean(prof[:5]) > 0.9 > 0.5 > np.nanmean(prof[-5:])
         cp = ds.void_collapse_profile.values

@@ -17,7 +17,7 @@ strip s or s + 1. The force pass then runs the even strips in parallel, then the
 that no two threads write one particle and each particle's forces are added in a fixed order;
 sums (the contacts' strain energy, the friction power) are made per strip and added in strip
 order. Pairs of bonds broken since the rebuild follow the strips and are done serially; when
-they grow to a quarter of the list the next step rebuilds it.
+they pass a quarter of the list (and 1,024) the next step rebuilds it.
 """
 
 import math
@@ -105,6 +105,14 @@ def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut
 
 
 @nb.njit(**JIT)
+def _set_refs(cand, n_cand, x, y, ref_x, ref_y):
+    for q in range(n_cand):
+        p = cand[q]
+        ref_x[p] = x[p]
+        ref_y[p] = y[p]
+
+
+@nb.njit(**JIT)
 def _strip_room(cx, ncy, periodic, head):
     """An upper bound on the pairs of strip cx: each candidate of its cells times the candidates
     of the cells ``_strip_pairs`` searches for it."""
@@ -136,9 +144,9 @@ def build_pairs(con, par, slots, width, cutoff):
     """Fill the pair buffers of ``con`` (Contacts) with unbonded candidate pairs nearer than
     ``cutoff``, strip by strip (strips of the depth x at least a cutoff wide).
 
-    Returns (pairs found, strips); where there are more pairs than the buffers hold, none is
-    written and the caller grows the buffers and calls again (nothing else has changed).
-    Records each candidate's position in ref_x/ref_y for the skin test. The strips are searched
+    Returns (pairs found, strips); where there are more pairs than the buffers hold, nothing of
+    ``con`` is changed, and the caller grows the buffers and calls again. Otherwise records
+    each candidate's position in ref_x/ref_y for the skin test. The strips are searched
     in parallel, each in a fixed order, so the list is the same on any number of threads.
     """
     cand, ref_x, ref_y, pair_i, pair_j = con.cand, con.ref_x, con.ref_y, con.pair_i, con.pair_j
@@ -147,11 +155,8 @@ def build_pairs(con, par, slots, width, cutoff):
     x, y = par.x, par.y
     bond_j, state = slots.bond_j, slots.state
     cap = pair_i.shape[0]
-    for q in range(n_cand):
-        p = cand[q]
-        ref_x[p] = x[p]
-        ref_y[p] = y[p]
     if n_cand < 2:
+        _set_refs(cand, n_cand, x, y, ref_x, ref_y)
         strip_start[0] = 0
         strip_start[1] = 0
         return 0, 1
@@ -218,16 +223,18 @@ def build_pairs(con, par, slots, width, cutoff):
         found[t] = _strip_pairs(
             t, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, tmp_i, tmp_j, room[t]
         )
-    strip_start[0] = 0
+    start = np.zeros(ncx + 1, np.int64)
     for t in range(ncx):
-        strip_start[t + 1] = strip_start[t] + found[t]
-    n = strip_start[ncx]
+        start[t + 1] = start[t] + found[t]
+    n = start[ncx]
     if n > cap:
-        return n, ncx
+        return n, ncx  # nothing of con is changed
     for t in nb.prange(ncx):
         for q in range(found[t]):
-            pair_i[strip_start[t] + q] = tmp_i[room[t] + q]
-            pair_j[strip_start[t] + q] = tmp_j[room[t] + q]
+            pair_i[start[t] + q] = tmp_i[room[t] + q]
+            pair_j[start[t] + q] = tmp_j[room[t] + q]
+    strip_start[: ncx + 1] = start
+    _set_refs(cand, n_cand, x, y, ref_x, ref_y)
     return n, ncx
 
 
@@ -296,7 +303,7 @@ def _contact_strips(con, par, k, ft_cap, rotation):
 
     A pair of strip s joins a candidate of strip s to one of s or s + 1 (as of the rebuild), so
     strips two apart write different particles: no atomics, and each particle's forces are added
-    in a fixed order (its own strip's pairs, then the strip before's), whatever the threads.
+    in a fixed order (the even strip's pairs, then the odd one's), whatever the threads.
     """
     pair_i, pair_j, pair_ft, strip_start, part, low = (
         con.pair_i,

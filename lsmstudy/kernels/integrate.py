@@ -169,8 +169,8 @@ def process_breaks(s, con, par, chunk_breaks):
         n_pairs += 1
     counts[N_CAND] = n_cand
     counts[N_PAIRS] = n_pairs
-    # the pairs added since the rebuild are done serially: past a quarter of the list, the next
-    # step rebuilds it (in strips)
+    # the pairs added since the rebuild are done serially: past a quarter of the strip-ordered
+    # list and 1,024, the next step rebuilds it (in strips)
     if 4 * (n_pairs - counts[N_MAIN]) > counts[N_MAIN] + 4096:
         counts[REBUILD] = 1
 
