@@ -153,3 +153,42 @@ def test_energy_partition_shares_of_the_initial_total():
     assert out["fracture_energy"] == pytest.approx(0.4)
     assert out["friction_energy"] == pytest.approx(0.29)
     assert out["error"] == pytest.approx(0.01)
+
+
+@pytest.mark.slow
+def test_the_quick_figures_are_drawn_and_their_claims_hold(tmp_path):
+    """make figures-quick, into a temporary folder: the three small studies run on two dask
+    workers, every figure is drawn, and each claim holds at this size (the paper-claim scene
+    of tests/test_shielding.py for F3-F5 and F8)."""
+    import json
+
+    from lsmstudy.combine import open_study
+
+    code = F.main(
+        ["all", "--quick", "--workers", "2", "--results", str(tmp_path / "results"),
+         "--out", str(tmp_path / "figures")]
+    )  # fmt: skip
+    assert code == 0
+    summary = json.loads((tmp_path / "figures" / "figures.json").read_text())
+    drawn = {f["name"]: f for f in summary["figures"]}
+    assert sorted(drawn) == sorted(F.FIGURES)
+    for name, fig in drawn.items():
+        png = tmp_path / "figures" / f"{fig['path'].rsplit('/', 1)[-1]}"
+        assert png.stat().st_size > 20_000, name  # a drawn figure, not an empty canvas
+        assert fig["claims"], f"{name} checks no claim"
+        claims = fig["claims"]
+        if name == "F7":
+            # the dense lattice has no elastic limit at any size (its precursor grows with the
+            # drive: docs/figures.md, F7); a porous one reaches its limit only in a sample long
+            # enough for the precursor to decay to it (2 mm, not this 1 mm)
+            dense = [c for c in claims if c["text"].startswith("porosity 0 %: the precursor is")]
+            assert dense and dense[0]["held"] is False
+            claims = [c for c in claims if "is an elastic limit" not in c["text"]]
+        failed = [c for c in claims if c["held"] is not True]
+        assert not failed, f"{name}: {failed}"
+    # F5's numbers are the runs' own shielded depths
+    grid = open_study(tmp_path / "results" / "shielding" / "study.nc")
+    length = float(grid.sample_length.values.ravel()[0])
+    got = drawn["F5"]["numbers"]["v600_p0.3"]["shielded_over_L"]
+    want = grid.shielded_depth.sel(porosity=0.3, impact_velocity=600.0).values / length
+    np.testing.assert_allclose(sorted(got), sorted(want), atol=1e-6)  # figures.json: 6 digits
