@@ -35,6 +35,7 @@ from .kernels.state import (
     N_STEPS,
     NEEDED,
     REBUILD,
+    ROOM,
     Books,
     Boundary,
     Constants,
@@ -162,6 +163,8 @@ class Simulation:
             z(lat.n_rows + 3, np.int64),
             z(lat.n_rows + 2),
             z(lat.n_rows + 3),
+            z(0, np.int64),
+            z(0, np.int64),
         )
         self.constants = Constants(
             float(scene.dt),
@@ -217,15 +220,22 @@ class Simulation:
         return int(self.contacts.counts[N_REBUILDS])
 
     def _grow_pairs(self) -> None:
-        """Give the pair buffers the room the loop asked for (counts[NEEDED]), and some."""
+        """Give the pair buffers the room the loop asked for (counts[NEEDED]), and some, and the
+        rebuild's scratch what it asked for (counts[ROOM])."""
         c = self.contacts
-        size = 2 * int(c.counts[NEEDED]) + 64
-        self.contacts = c._replace(
-            pair_i=_grown(c.pair_i, size),
-            pair_j=_grown(c.pair_j, size),
-            pair_ft=_grown(c.pair_ft, size),
-        )
-        self.contacts.counts[NEEDED] = 0
+        if c.counts[NEEDED] > 0:
+            size = 2 * int(c.counts[NEEDED]) + 64
+            c = c._replace(
+                pair_i=_grown(c.pair_i, size),
+                pair_j=_grown(c.pair_j, size),
+                pair_ft=_grown(c.pair_ft, size),
+            )
+        if c.counts[ROOM] > 0:
+            size = int(1.25 * c.counts[ROOM]) + 64
+            c = c._replace(room_i=np.empty(size, np.int64), room_j=np.empty(size, np.int64))
+        self.contacts = c
+        c.counts[NEEDED] = 0
+        c.counts[ROOM] = 0
 
     def recompute_forces(self) -> None:
         """Forces of the present state (the start of a run, or after editing the state)."""
@@ -274,7 +284,7 @@ class Simulation:
                 sc.contacts,
                 measure,
             )
-            if self.contacts.counts[NEEDED] > 0:
+            if self.contacts.counts[NEEDED] > 0 or self.contacts.counts[ROOM] > 0:
                 self._grow_pairs()
             if self.contacts.counts[GUARD_STOP]:
                 self.step = int(self.contacts.counts[N_STEPS])

@@ -340,6 +340,16 @@ def _min4(a, lo, hi):
     return min(min(m0, m1), min(m2, m3))
 
 
+@nb.njit(inline="always", **JIT)
+def interleave(e, m):
+    """The task of iteration e of m: the first half of the iterations takes the even tasks, the
+    second the odd ones. A static schedule gives each of two threads a block of iterations, and
+    so tasks from the whole depth, not the half by the impact face where most of the fracture
+    work is. Tasks of one phase are independent: the results do not depend on the mapping."""
+    h = (m + 1) // 2
+    return 2 * e if e < h else 2 * (e - h) + 1
+
+
 @nb.njit(**JIT)
 def _aligned(m):
     """A zeroed float64 buffer of m values starting on a 64-byte boundary.
@@ -432,8 +442,9 @@ def _bonds_norot(
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
-        for q in nb.prange((n_chunks - parity + 1) // 2):
-            ch = 2 * q + parity
+        m_p = (n_chunks - parity + 1) // 2
+        for e_q in nb.prange(m_p):
+            ch = 2 * interleave(e_q, m_p) + parity
             e, m, u, m2 = _chunk(
                 ch,
                 row_start,
@@ -474,8 +485,9 @@ def _bonds_rot(
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
-        for q in nb.prange((n_chunks - parity + 1) // 2):
-            ch = 2 * q + parity
+        m_p = (n_chunks - parity + 1) // 2
+        for e_q in nb.prange(m_p):
+            ch = 2 * interleave(e_q, m_p) + parity
             e, m, u, m2 = _chunk(
                 ch,
                 row_start,

@@ -27,7 +27,7 @@ import numpy as np
 
 from .bonds import slot_vector
 from .jit import JIT
-from .state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS
+from .state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS, ROOM
 
 # the strips' tasks are dealt out in SPREAD interleaved sets: a static schedule hands each of
 # T threads (T dividing SPREAD) a block of sets, so every thread gets strips from the whole depth
@@ -104,9 +104,9 @@ def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut
     return n
 
 
-@nb.njit(**JIT)
+@nb.njit(parallel=True, **JIT)
 def _set_refs(cand, n_cand, x, y, ref_x, ref_y):
-    for q in range(n_cand):
+    for q in nb.prange(n_cand):
         p = cand[q]
         ref_x[p] = x[p]
         ref_y[p] = y[p]
@@ -145,9 +145,11 @@ def build_pairs(con, par, slots, width, cutoff):
     ``cutoff``, strip by strip (strips of the depth x at least a cutoff wide).
 
     Returns (pairs found, strips); where there are more pairs than the buffers hold, nothing of
-    ``con`` is changed, and the caller grows the buffers and calls again. Otherwise records
-    each candidate's position in ref_x/ref_y for the skin test. The strips are searched
-    in parallel, each in a fixed order, so the list is the same on any number of threads.
+    ``con`` is changed, and the caller grows the buffers and calls again; where the search's
+    scratch (room_i, room_j) is too small, it returns -1 pairs with counts[ROOM] set. Otherwise
+    it records each candidate's position in ref_x/ref_y for the skin test. The strips are
+    searched in parallel, each in a fixed order, so the list is the same on any number of
+    threads.
     """
     cand, ref_x, ref_y, pair_i, pair_j = con.cand, con.ref_x, con.ref_y, con.pair_i, con.pair_j
     strip_start = con.strip_start
@@ -161,17 +163,29 @@ def build_pairs(con, par, slots, width, cutoff):
         strip_start[1] = 0
         return 0, 1
     cut2 = cutoff * cutoff
-    x_lo = np.inf
-    x_hi = -np.inf
-    y_lo = np.inf
-    y_hi = -np.inf
-    for q in range(n_cand):
-        p = cand[q]
-        x_lo = min(x_lo, x[p])
-        x_hi = max(x_hi, x[p])
-        yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
-        y_lo = min(y_lo, yy)
-        y_hi = max(y_hi, yy)
+    # the candidates' extent, in blocks on all threads (a min and a max: any order is exact)
+    n_blocks = (n_cand + 1023) // 1024
+    box = np.empty((n_blocks, 4))
+    for blk in nb.prange(n_blocks):
+        b_xlo = np.inf
+        b_xhi = -np.inf
+        b_ylo = np.inf
+        b_yhi = -np.inf
+        for q in range(blk * 1024, min(n_cand, (blk + 1) * 1024)):
+            p = cand[q]
+            b_xlo = min(b_xlo, x[p])
+            b_xhi = max(b_xhi, x[p])
+            yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
+            b_ylo = min(b_ylo, yy)
+            b_yhi = max(b_yhi, yy)
+        box[blk, 0] = b_xlo
+        box[blk, 1] = b_xhi
+        box[blk, 2] = b_ylo
+        box[blk, 3] = b_yhi
+    x_lo = box[:, 0].min()
+    x_hi = box[:, 1].max()
+    y_lo = box[:, 2].min()
+    y_hi = box[:, 3].max()
     max_strips = strip_start.shape[0] - 1
     ncx = max(1, min(int((x_hi - x_lo) / cutoff), max_strips))
     if width > 0.0:
@@ -189,12 +203,13 @@ def build_pairs(con, par, slots, width, cutoff):
     n_cells = ncx * ncy
     head = np.zeros(n_cells + 1, np.int64)
     cell = np.empty(n_cand, np.int64)
-    for q in range(n_cand):
+    for q in nb.prange(n_cand):
         p = cand[q]
         yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
         cx = min(int((x[p] - x_lo) / sx), ncx - 1)
         cy = min(int((yy - y_lo) / sy), ncy - 1)
         cell[q] = cx * ncy + cy
+    for q in range(n_cand):
         head[cell[q] + 1] += 1
     for c in range(n_cells):
         head[c + 1] += head[c]
@@ -216,8 +231,11 @@ def build_pairs(con, par, slots, width, cutoff):
         room[t + 1] = _strip_room(t, ncy, periodic, head)
     for t in range(ncx):
         room[t + 1] += room[t]
-    tmp_i = np.empty(room[ncx], np.int64)
-    tmp_j = np.empty(room[ncx], np.int64)
+    if room[ncx] > con.room_i.shape[0]:
+        con.counts[ROOM] = room[ncx]
+        return -1, ncx  # nothing of con but counts[ROOM] is changed
+    tmp_i = con.room_i
+    tmp_j = con.room_j
     found = np.zeros(ncx, np.int64)
     for t in nb.prange(ncx):
         found[t] = _strip_pairs(
@@ -238,16 +256,22 @@ def build_pairs(con, par, slots, width, cutoff):
     return n, ncx
 
 
-@nb.njit(**JIT)
+@nb.njit(parallel=True, **JIT)
 def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
+    """True when a candidate has moved more than half the skin since the last rebuild (blocks
+    of candidates in parallel; an 'any', so the same answer on any number of threads)."""
     h2 = half_skin * half_skin
-    for q in range(n_cand):
-        p = cand[q]
-        dx = x[p] - ref_x[p]
-        dy = y[p] - ref_y[p]
-        if dx * dx + dy * dy > h2:
-            return True
-    return False
+    n_blocks = (n_cand + 1023) // 1024
+    moved = np.zeros(n_blocks, np.bool_)
+    for blk in nb.prange(n_blocks):
+        for q in range(blk * 1024, min(n_cand, (blk + 1) * 1024)):
+            p = cand[q]
+            dx = x[p] - ref_x[p]
+            dy = y[p] - ref_y[p]
+            if dx * dx + dy * dy > h2:
+                moved[blk] = True
+                break
+    return moved.any()
 
 
 @nb.njit(inline="always", **JIT)

@@ -177,9 +177,12 @@ def process_breaks(s, con, par, chunk_breaks):
 
 @nb.njit(**JIT)
 def rebuild_pairs(con, par, s, k):
-    """Rebuild the pair list; False (and counts[NEEDED] set) where the buffers are too small."""
+    """Rebuild the pair list; False (and counts[NEEDED] or counts[ROOM] set) where the buffers
+    or the search's scratch are too small."""
     counts = con.counts
     n, n_strips = build_pairs(con, par, s, k.width, k.l0 + k.skin)
+    if n < 0:
+        return False  # counts[ROOM]: the search's scratch is to grow
     if n > con.pair_i.shape[0]:
         counts[NEEDED] = n
         return False
@@ -252,7 +255,7 @@ def advance(n_steps, par, s, con, k, bnd, books, guard, guard_every, rotation, f
             counts[STAGE] = STAGE_PAIRS
         if counts[STAGE] == STAGE_PAIRS:
             if contacts and counts[REBUILD] == 1 and not rebuild_pairs(con, par, s, k):
-                return done
+                return done  # counts[NEEDED] or counts[ROOM] > 0
             counts[STAGE] = STAGE_BONDS
         if counts[STAGE] == STAGE_BONDS:
             if fracture:

@@ -37,7 +37,8 @@ Slots = namedtuple(
 #: rebuild makes): the pair list is strip by strip, pairs[strip_start[s]:strip_start[s + 1]]
 #: those of strip s (``kernels.contacts``), then the pairs added since the rebuild;
 #: ``strip_min`` [m + 1] the smallest squared pair distance per strip (the last: the added
-#: pairs) at the last force evaluation.
+#: pairs) at the last force evaluation; ``room_i``, ``room_j`` int64, the rebuild's scratch
+#: (grown on request, counts[ROOM], and kept: no fresh memory to fault in at every rebuild).
 Contacts = namedtuple(
     "Contacts",
     [
@@ -52,6 +53,8 @@ Contacts = namedtuple(
         "strip_start",
         "strip_part",
         "strip_min",
+        "room_i",
+        "room_j",
     ],
 )
 
@@ -150,7 +153,8 @@ N_STEPS = 7  # steps completed since the start of the run
 N_STRIPS = 8  # strips of the pair list at the last rebuild
 N_MAIN = 9  # pairs in the strip-ordered part of the list (the rest were added since)
 MEASURED = 10  # the step (counts[N_STEPS]) whose force pass filled Books.chunk_sums; -1: none
-N_COUNTS = 11
+ROOM = 11  # > 0: a rebuild stopped because its scratch (room_i, room_j) needs this size
+N_COUNTS = 12
 
 # -- the energy guard's array (float64) ---------------------------------------------------
 GUARD_E0 = 0  # the initial total of the ledger
