@@ -54,6 +54,22 @@ def bonded(i, j, bond_j, state):
     return False
 
 
+@nb.njit(inline="always", **JIT)
+def _stencil_cell(cx, cy, ox, oy, ncy, periodic, n_cells):
+    """The cell (cx + ox, cy + oy) that a strip's search visits from cell (cx, cy), or -1 where
+    there is none: ox 0 or 1 (this strip and the next), oy -1 to 1, wrapped in y when
+    ``periodic``, only oy = 0 when the strip is one cell across. ``_strip_pairs`` and the bound
+    on its pairs, ``_strip_room``, walk the same cells."""
+    if (cx + ox) * ncy >= n_cells or (ncy == 1 and oy != 0):
+        return -1
+    uy = cy + oy
+    if periodic:
+        uy = uy % ncy
+    elif uy < 0 or uy >= ncy:
+        return -1
+    return (cx + ox) * ncy + uy
+
+
 @nb.njit(**JIT)
 def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, pi, pj, at):
     """The pairs of strip cx: unbonded candidates nearer than the cutoff with the first in
@@ -71,18 +87,10 @@ def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut
             ya = ys[a]
             p = ids[a]
             for ox in range(2):
-                ux = cx + ox
-                if ux * ncy >= n_cells:
-                    continue
                 for oy in range(-1, 2):
-                    if ncy == 1 and oy != 0:
+                    u = _stencil_cell(cx, cy, ox, oy, ncy, periodic, n_cells)
+                    if u < 0:
                         continue
-                    uy = cy + oy
-                    if periodic:
-                        uy = uy % ncy
-                    elif uy < 0 or uy >= ncy:
-                        continue
-                    u = ux * ncy + uy
                     lo = head[u]
                     if ox == 0:
                         # within the strip each pair once: later cells, later in this cell
@@ -122,19 +130,10 @@ def _strip_room(cx, ncy, periodic, head):
         c = cx * ncy + cy
         near = 0
         for ox in range(2):
-            ux = cx + ox
-            if ux * ncy >= n_cells:
-                continue
             for oy in range(-1, 2):
-                if ncy == 1 and oy != 0:
-                    continue
-                uy = cy + oy
-                if periodic:
-                    uy = uy % ncy
-                elif uy < 0 or uy >= ncy:
-                    continue
-                u = ux * ncy + uy
-                near += head[u + 1] - head[u]
+                u = _stencil_cell(cx, cy, ox, oy, ncy, periodic, n_cells)
+                if u >= 0:
+                    near += head[u + 1] - head[u]
         n += (head[c + 1] - head[c]) * near
     return n
 
