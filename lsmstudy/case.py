@@ -15,6 +15,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from .materials import PRESETS
+
 AUTO = "auto"
 
 
@@ -143,6 +145,39 @@ SCHEMA: dict[str, dict[str, Param]] = {
         ),
         "thickness": P(
             0.5e-3, "float", "m", "flyer thickness (flyer only)", low=0, low_open=True, length=True
+        ),
+        "material": P(
+            "target",
+            "str",
+            "",
+            "flyer material: target (the target's own; its bonds break like the target's) or a "
+            "preset (aluminium, copper, steel, tungsten, or a ceramic's); the keys below "
+            "override it. A flyer of another material is elastic",
+            choices=("target", *PRESETS),
+        ),
+        "density": P(
+            None,
+            "float",
+            "kg m-3",
+            "flyer density (from drive.material when omitted)",
+            low=0,
+            low_open=True,
+            optional=True,
+        ),
+        "youngs_modulus": P(
+            None, "float", "Pa", "flyer Young's modulus", low=0, low_open=True, optional=True
+        ),
+        "poisson_ratio": P(
+            None,
+            "float",
+            "1",
+            "flyer Poisson's ratio (beyond the lattice's limit, the shear stiffness is given "
+            "up and c_L kept exact)",
+            low=-1,
+            high=0.5,
+            low_open=True,
+            high_open=True,
+            optional=True,
         ),
     },
     "voids": {
@@ -431,6 +466,36 @@ def resolve_case(case: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+FLYER_KEYS = ("density", "youngs_modulus", "poisson_ratio")
+
+
+def foreign_flyer(case: dict[str, Any]) -> bool:
+    """True when a resolved case's flyer is of another material than the target's (an elastic
+    flyer: ``drive.material`` names one, or one of its keys is given)."""
+    drv = case["drive"]
+    return drv["kind"] == "flyer" and (
+        drv["material"] != "target" or any(drv[k] is not None for k in FLYER_KEYS)
+    )
+
+
+def _check_drive_material(c: dict[str, Any]) -> None:
+    drv = c["drive"]
+    given = [k for k in FLYER_KEYS if drv[k] is not None]
+    if drv["kind"] == "piston" and (drv["material"] != "target" or given):
+        key = "drive.material" if drv["material"] != "target" else f"drive.{given[0]}"
+        raise CaseError(
+            key, 'a piston has no material (it moves the first row); use kind = "flyer"'
+        )
+    preset = c["material"]["preset"]
+    if preset in PRESETS and not PRESETS[preset].brittle:
+        raise CaseError(
+            "material.preset",
+            f"{preset!r} is a metal, which lsmstudy models only as an elastic flyer "
+            f'(drive.material = "{preset}"): the lattice\'s brittle bonds are no model of a '
+            "ductile target",
+        )
+
+
 def _check_consistency(c: dict[str, Any]) -> None:
     s = c["sample"]
     d = s["particle_diameter"]
@@ -456,6 +521,7 @@ def _check_consistency(c: dict[str, Any]) -> None:
         raise CaseError(
             "sample.width", f"{s['width']:g} m is less than 3 particle diameters ({3 * d:g} m)"
         )
+    _check_drive_material(c)
     if c["drive"]["kind"] == "flyer" and c["drive"]["thickness"] < 2 * d:
         raise CaseError(
             "drive.thickness",

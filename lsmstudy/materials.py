@@ -28,6 +28,9 @@ class Material:
     poisson_ratio: float
     fracture_energy: float
     friction_coefficient: float = 0.3
+    #: False for the metals, which lsmstudy models only as an elastic flyer (``drive.material``):
+    #: the lattice's brittle bonds are no model of a ductile solid's fracture
+    brittle: bool = True
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -40,6 +43,12 @@ PRESETS: dict[str, Material] = {
     "silicon_carbide": Material("silicon_carbide", 3200.0, 430e9, 0.17, 20.0, 0.3),
     # Boron carbide.
     "boron_carbide": Material("boron_carbide", 2510.0, 450e9, 0.17, 15.0, 0.3),
+    # Flyer metals (handbook room-temperature constants; elastic flyers only, so no G_c):
+    # c_L = sqrt(E (1 - nu) / ((1 + nu)(1 - 2 nu)) / rho) = 6.15, 4.73, 5.66, 5.22 km/s.
+    "aluminium": Material("aluminium", 2700.0, 68.9e9, 0.33, math.inf, 0.3, False),  # 6061-T6
+    "copper": Material("copper", 8960.0, 130e9, 0.34, math.inf, 0.3, False),  # OFHC
+    "steel": Material("steel", 7900.0, 193e9, 0.29, math.inf, 0.3, False),  # 304 stainless
+    "tungsten": Material("tungsten", 19300.0, 411e9, 0.28, math.inf, 0.3, False),
 }
 
 
@@ -105,6 +114,50 @@ def springs(material: Material, d: float, plane: str = "strain") -> Springs:
     c_l = math.sqrt((lam + 2.0 * mu) / material.density)
     c_s = math.sqrt(mu / material.density)
     return Springs(d, k_n, k_s, mass, inertia, e_eff, nu_eff, lam, mu, c_l, c_s)
+
+
+def longitudinal_modulus(material: Material, plane: str = "strain") -> float:
+    """The 2D P-wave modulus rho c_L^2 of the continuum (Pa): ``E' / (1 - nu'^2)``.
+
+    In plane strain it equals the 3D ``E (1 - nu) / ((1 + nu)(1 - 2 nu))``, so c_L is the
+    material's own longitudinal (uniaxial-strain) wave speed.
+    """
+    e_eff, nu_eff = effective_constants(material, plane)
+    return e_eff / (1.0 - nu_eff * nu_eff)
+
+
+def matched_springs(material: Material, d: float, plane: str = "strain") -> tuple[Springs, bool]:
+    """Springs for a material that only has to carry a plane wave: (springs, clamped).
+
+    Where the lattice can represent the Poisson's ratio this is :func:`springs`. Where it cannot
+    (``nu' > 1/3``: every common metal in plane strain), the lattice keeps what a uniaxial-strain
+    wave feels, the density and the longitudinal modulus ``M = rho c_L^2``, exactly, and gives up
+    the shear modulus: ``k_s = 0`` and ``k_n = 4 M / (3 sqrt(3))`` (from ``lambda + 2 mu =
+    (sqrt(3)/4)(3 k_n + k_s)``), which is the lattice of ``nu' = 1/3``. Then the mass, c_L and
+    the impedance ``rho c_L`` are exact and ``c_S = sqrt(M / (3 rho))`` is the lattice's, not the
+    material's; ``clamped`` says so.
+    """
+    _, nu_eff = effective_constants(material, plane)
+    if nu_eff <= 1.0 / 3.0 + 1e-12:
+        return springs(material, d, plane), False
+    if not (material.density > 0 and material.youngs_modulus > 0 and d > 0):
+        raise MaterialError("density, Young's modulus and particle diameter must be positive")
+    if material.poisson_ratio >= 0.5:
+        raise MaterialError(f"Poisson's ratio {material.poisson_ratio} must be below 1/2")
+    m_long = longitudinal_modulus(material, plane)
+    k_n = 4.0 * m_long / (3.0 * SQRT3)
+    mass = material.density * (SQRT3 / 2.0) * d * d
+    lam = mu = (SQRT3 / 4.0) * k_n
+    c_l = math.sqrt((lam + 2.0 * mu) / material.density)
+    c_s = math.sqrt(mu / material.density)
+    e_eff = (SQRT3 / 4.0) * k_n * 8.0 / 3.0  # E' = 4 mu (lambda + mu) / (lambda + 2 mu)
+    return Springs(d, k_n, 0.0, mass, mass * d * d / 8.0, e_eff, 1.0 / 3.0, lam, mu, c_l, c_s), True
+
+
+def lattice_poisson_ratio(nu_eff: float, plane: str = "strain") -> float:
+    """The 3D Poisson's ratio that a lattice of 2D ratio nu' stands for (inverse of
+    :func:`effective_constants`): nu'/(1 + nu') in plane strain, nu' in plane stress."""
+    return nu_eff / (1.0 + nu_eff) if plane == "strain" else nu_eff
 
 
 def resolve_material(spec: dict) -> Material:

@@ -12,15 +12,84 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import AUTO, CaseError
+from .case import AUTO, FLYER_KEYS, CaseError, foreign_flyer
 from .lattice import ROW_SPACING, Lattice, coordination, row_chunks, triangular_lattice
-from .materials import Material, Springs, resolve_material, springs
+from .materials import (
+    PRESETS,
+    Material,
+    Springs,
+    lattice_poisson_ratio,
+    matched_springs,
+    resolve_material,
+    springs,
+)
 from .microstructure import Microstructure, build_microstructure, place_voids, streams
-from .stability import max_time_step_factor
+from .stability import flyer_time_step_factor, max_time_step_factor
 
 
 class TimeStepError(CaseError):
     """A time-step factor above the lattice's stability limit."""
+
+
+def interface_stiffness(k_a: float, k_b: float) -> float:
+    """Series stiffness of two half-springs (2 k_a and 2 k_b): 2 k_a k_b / (k_a + k_b)."""
+    return 2.0 * k_a * k_b / (k_a + k_b)
+
+
+@dataclass(frozen=True)
+class Flyer:
+    """A flyer of another material than the target's (``drive.material``; MODEL.md section 6).
+
+    It is elastic: none of its bonds breaks (its material is no brittle lattice's, or not the
+    target's, whose criterion the case sets). It continues the target's lattice (same d, same
+    sites), so its particles differ from the target's in mass and springs only: the density and
+    c_L are exact, and where the Poisson's ratio is beyond the lattice's reach ``clamped`` says
+    that the shear stiffness was given up (``materials.matched_springs``).
+    """
+
+    material: Material
+    springs: Springs
+    clamped: bool
+    n_particles: int  # the flyer's sites: particles [0, n_particles) of the scene
+    plane: str
+
+    @property
+    def impedance(self) -> float:
+        """rho c_L, Pa s/m."""
+        return self.material.density * self.springs.c_l
+
+    def used(self, target: Material, target_springs: Springs) -> dict:
+        sp, mat = self.springs, self.material
+        return {
+            "drive.material": mat.name,
+            "drive.density": mat.density,
+            "drive.youngs_modulus": mat.youngs_modulus,
+            "drive.poisson_ratio": mat.poisson_ratio,
+            "drive.lattice_poisson_ratio": lattice_poisson_ratio(sp.nu_eff, self.plane),
+            "drive.shear_stiffness_given_up": "true" if self.clamped else "false",
+            "drive.normal_stiffness": sp.k_n,
+            "drive.shear_stiffness": sp.k_s,
+            "drive.interface_stiffness": interface_stiffness(sp.k_n, target_springs.k_n),
+            "drive.longitudinal_wave_speed": sp.c_l,
+            "drive.shear_wave_speed": sp.c_s,
+            "drive.impedance": self.impedance,
+            "drive.fracture": "none",
+            "drive.impedance_match_velocity_ratio": self.impedance
+            / (self.impedance + target.density * target_springs.c_l),
+        }
+
+
+def flyer_material(case: dict, target: Material) -> Material:
+    """The flyer's material of a resolved case whose flyer is of another material: the preset
+    named by ``drive.material`` (``target``: the target's), with the drive's keys over it."""
+    drv = case["drive"]
+    name = drv["material"]
+    base = (target if name == "target" else PRESETS[name]).as_dict()
+    given = {k: drv[k] for k in FLYER_KEYS if drv[k] is not None}
+    if given:
+        base["name"] = f"{base['name']} (modified: {', '.join(sorted(given))})"
+    base.update(given)
+    return Material(**base)
 
 
 @dataclass(frozen=True)
@@ -74,6 +143,34 @@ class Scene:
     microstructure: Microstructure | None = None
     bond_energy: float = math.inf  # E_b of the criterion before disorder and grains, J
     reference_diameter: float = math.nan  # griffith: d_ref of E_b (m); NaN otherwise
+    flyer: Flyer | None = None  # a flyer of another material (None: the target's own)
+
+    @property
+    def flyer_end(self) -> int:
+        """Particles [0, flyer_end) are a flyer of another material (0: none): the kernels give
+        them the flyer's springs and mass (``kernels.state.Constants``)."""
+        return 0 if self.flyer is None else self.flyer.n_particles
+
+    @property
+    def flyer_springs(self) -> Springs:
+        """The flyer's springs (the target's where the flyer is of the target's material)."""
+        return self.springs if self.flyer is None else self.flyer.springs
+
+    @property
+    def flyer_gamma(self) -> float:
+        """The flyer's bond dashpot, 2 zeta sqrt(k_n m / 2) of its own springs and mass."""
+        if self.flyer is None:
+            return self.gamma
+        fs = self.flyer.springs
+        return 2.0 * self.case["numerics"]["damping_ratio"] * math.sqrt(fs.k_n * fs.mass / 2.0)
+
+    @property
+    def interface_stiffness(self) -> float:
+        """Normal stiffness of a contact between a particle of the flyer and one of the target:
+        the two half-springs of a bond, 2 k_n of each side, in series (k_n for one material)."""
+        if self.flyer is None:
+            return self.springs.k_n
+        return interface_stiffness(self.flyer.springs.k_n, self.springs.k_n)
 
     @property
     def n_particles(self) -> int:
@@ -115,6 +212,7 @@ class Scene:
             "springs.normal_stiffness": self.springs.k_n,
             "springs.shear_stiffness": self.springs.k_s,
             "springs.mass": self.springs.mass,
+            **({} if self.flyer is None else self.flyer.used(self.material, self.springs)),
         }
 
 
@@ -138,6 +236,16 @@ def geometry(case: dict):
     n_cols = max(3, round(s["width"] / spr.d))
     n_flyer = max(2, round(drv["thickness"] / h)) if drv["kind"] == "flyer" else 0
     return mat, spr, n_rows, n_cols, n_flyer
+
+
+def build_flyer(case: dict, mat: Material, n_flyer: int, n_cols: int) -> Flyer | None:
+    """The flyer of another material of a resolved case (None: the target's own material)."""
+    if not foreign_flyer(case):
+        return None
+    plane = case["material"]["plane"]
+    fmat = flyer_material(case, mat)
+    fspr, clamped = matched_springs(fmat, case["sample"]["particle_diameter"], plane)
+    return Flyer(fmat, fspr, clamped, n_flyer * n_cols, plane)
 
 
 def switches(case: dict) -> tuple[bool, bool]:
@@ -210,28 +318,52 @@ class Clock:
     auto_end: bool
 
 
-def clock(case: dict, spr: Springs, rotation: bool, length: float, flyer_length: float) -> Clock:
+def clock(
+    case: dict,
+    spr: Springs,
+    rotation: bool,
+    length: float,
+    flyer_length: float,
+    flyer: Springs | None = None,
+) -> Clock:
     """The run's times; refuses an unstable time step.
 
     An explicit end time is reached exactly: dt is the requested C d / c_L or a little less,
     so that a whole number of steps lands on it. ``auto`` runs at least until the free-surface
-    record is complete (flyer: arrival L / c_L, the plateau 2 L_f / c_L, and as long again for
-    the release; piston: arrival and as long again), then until the end state has settled over
-    a window of one elastic round trip 2 L / c_L (any reverberation that could break bonds
-    again passes every depth twice in it), at most until max_end_time.
+    record is complete (flyer: arrival L / c_L, the plateau 2 L_f / c_L,f, and as long again
+    for the release; piston: arrival and as long again), then until the end state has settled
+    over a window of one elastic round trip 2 L / c_L (any reverberation that could break bonds
+    again passes every depth twice in it), at most until max_end_time. ``flyer``: the springs of
+    a flyer of another material, whose lattice and contact with the target bound dt too.
     """
     num = case["numerics"]
-    c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
+    where = "this lattice"
+    if flyer is None:
+        c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
+    else:
+        c_max, which = flyer_time_step_factor(
+            spr, flyer, interface_stiffness(flyer.k_n, spr.k_n), rotation, num["damping_ratio"]
+        )
+        where = {
+            "target": "the target's lattice",
+            "flyer": "the flyer's lattice (C in units of the target's d / c_L)",
+            "interface": "the flyer-target interface",
+        }[which]
     c = num["time_step_factor"]
     if c > c_max:
         raise TimeStepError(
             "numerics.time_step_factor",
-            f"{c:g} is above the stability limit {c_max:.4f} of this lattice (velocity Verlet "
+            f"{c:g} is above the stability limit {c_max:.4f} of {where} (velocity Verlet "
             f"needs a spectral radius <= 1; rotation {'on' if rotation else 'off'}, damping "
             f"ratio {num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
         )
     dt = c * spr.d / spr.c_l
-    record = (length + 4 * flyer_length) / spr.c_l if flyer_length else 2 * length / spr.c_l
+    if not flyer_length:
+        record = 2 * length / spr.c_l
+    elif flyer is None:
+        record = (length + 4 * flyer_length) / spr.c_l
+    else:
+        record = length / spr.c_l + 4 * flyer_length / flyer.c_l
     window = 2 * length / spr.c_l
     auto_end = num["end_time"] == AUTO
     if auto_end:
@@ -282,7 +414,10 @@ def describe(case: dict, check_voids: bool = True) -> dict:
     mat, spr, n_rows, n_cols, n_flyer = geometry(case)
     h = ROW_SPACING * spr.d
     rotation, contacts = switches(case)
-    times = clock(case, spr, rotation, (n_rows - 1) * h, n_flyer * h)
+    flyer = build_flyer(case, mat, n_flyer, n_cols)
+    times = clock(
+        case, spr, rotation, (n_rows - 1) * h, n_flyer * h, None if flyer is None else flyer.springs
+    )
     check_probes(case["outputs"]["n_probes"], (n_rows - 1) * h, spr.d)
     n_sites = (n_rows + n_flyer) * n_cols
     removed = 0
@@ -319,6 +454,9 @@ def build_scene(case: dict) -> Scene:
     v0 = np.zeros((n, 2))
     inv_mass = np.full(n, 1.0 / spr.mass)
     piston_idx = np.zeros(0, np.int64)
+    flyer = build_flyer(case, mat, n_flyer, lat.n_cols)
+    if flyer is not None:
+        inv_mass[: flyer.n_particles] = 1.0 / flyer.springs.mass
     if drv["kind"] == "flyer":
         v0[~is_target, 0] = drv["velocity"]
     else:
@@ -349,6 +487,7 @@ def build_scene(case: dict) -> Scene:
         present=micro.present,
         bond_factor=micro.bond_factor,
         microstructure=micro,
+        flyer=flyer,
     )
     return scene
 
@@ -392,6 +531,7 @@ def assemble_scene(
     present: np.ndarray | None = None,
     bond_factor: np.ndarray | None = None,
     microstructure: Microstructure | None = None,
+    flyer: Flyer | None = None,
     **overrides,
 ) -> Scene:
     """The scene of a given lattice and initial velocity: springs, fracture, switches, clock.
@@ -408,13 +548,18 @@ def assemble_scene(
     bond_energy_limit = np.full(lat.n_slots, e_b)
     if bond_factor is not None and math.isfinite(e_b):
         bond_energy_limit *= bond_factor
+    if flyer is not None:
+        # an elastic flyer: none of its slots breaks (a flyer's slots are its particles')
+        bond_energy_limit.reshape(3, n)[:, : flyer.n_particles] = math.inf
     bond_state = np.asarray(bond_state, np.uint8).copy()
     present = np.ones(n, bool) if present is None else present
     inv_mass = np.where(present, inv_mass, 0.0)
     is_target = is_target & present
 
     rotation, contacts = switches(case)
-    times = clock(case, spr, rotation, length, flyer_length)
+    times = clock(
+        case, spr, rotation, length, flyer_length, None if flyer is None else flyer.springs
+    )
     c = num["time_step_factor"]
     v_eps = num["friction_velocity"]
     if v_eps == AUTO:
@@ -465,6 +610,7 @@ def assemble_scene(
         microstructure=microstructure,
         bond_energy=float(e_b),
         reference_diameter=float(d_ref),
+        flyer=flyer,
     )
     unknown = set(overrides) - set(fields)
     if unknown:

@@ -180,6 +180,13 @@ class Simulation:
             float(scene.contact_skin),
             float(scene.rear_impedance),
             float(scene.piston_velocity),
+            int(scene.flyer_end),
+            float(scene.flyer_springs.k_n),
+            float(scene.flyer_springs.k_s),
+            float(scene.flyer_springs.mass),
+            float(scene.flyer_springs.inertia),
+            float(scene.flyer_gamma),
+            float(scene.interface_stiffness),
         )
         self.boundary = Boundary(
             np.asarray(scene.piston_idx, np.int64), np.asarray(scene.rear_idx, np.int64)
@@ -425,7 +432,7 @@ class Simulation:
             coords["time"],
             data["free_surface_velocity"],
             sc.material.density * sc.springs.c_l,
-            2 * sc.flyer_length / sc.springs.c_l,
+            2 * sc.flyer_length / sc.flyer_springs.c_l,
             spall_plane(final),
         )
         wall = _time.perf_counter() - t_start

@@ -82,7 +82,11 @@ def particle_stress_xx(sim) -> np.ndarray:
         turn = np.angle(np.exp(1j * (turn - p.theta[i] - p.theta[j])))
     dn = length - d
     ds = 0.5 * d * turn
-    gx = (sp.k_n * dn * rx - sp.k_s * ds * d / length * ry) / length
+    fe = sc.flyer_end  # a flyer of another material: its particles [0, fe) have its springs
+    fs = sc.flyer_springs
+    k_n = np.where(i < fe, fs.k_n, sp.k_n)
+    k_s = np.where(i < fe, fs.k_s, sp.k_s)
+    gx = (k_n * dn * rx - k_s * ds * d / length * ry) / length
     w = 0.5 * rx * gx
     virial = np.bincount(i, w, n) + np.bincount(j, w, n)
     con = sim.contacts
@@ -97,7 +101,11 @@ def particle_stress_xx(sim) -> np.ndarray:
         touch = cl < d
         cx, cy, cl, pi, pj = cx[touch], cy[touch], cl[touch], pi[touch], pj[touch]
         ft = con.pair_ft[:m][touch]
-        gx = (sp.k_n * (cl - d) * cx - ft * cy) / cl
+        flyer_i, flyer_j = pi < fe, pj < fe
+        k_c = np.where(
+            flyer_i & flyer_j, fs.k_n, np.where(flyer_i | flyer_j, sc.interface_stiffness, sp.k_n)
+        )
+        gx = (k_c * (cl - d) * cx - ft * cy) / cl
         w = 0.5 * cx * gx
         virial += np.bincount(pi, w, n) + np.bincount(pj, w, n)
     return -virial / (ROW_SPACING * d * d)

@@ -122,3 +122,99 @@ def max_time_step_factor(
         else:
             hi = mid
     return lo
+
+
+def _strip_matrices(
+    target: Springs, flyer: Springs, k_interface: float, rotation: bool, rows: int, n_q: int
+):
+    """Mass-scaled K~(q) and dashpot C~(q) of a strip of ``rows`` flyer rows on ``rows`` target
+    rows, periodic in y (Bloch wavenumber q along the rows), free at both ends: [n_q, D, D].
+
+    Row r < rows is the flyer's (its springs, mass and dashpot gamma), the others the target's;
+    the bonds from the flyer's last row to the target's first are a contact, linearised at rest:
+    a normal spring of k_interface and no shear spring or dashpot. The Bloch phase of a bond is
+    exp(i q dy), dy its y offset (a gauge that leaves the eigenvalues alone). C~ includes each
+    bond's gamma (so it is used with gamma = 1).
+    """
+    d = target.d
+    n_rows = 2 * rows
+    dofs = 3 if rotation else 2
+    size = n_rows * dofs
+    qs = 2 * math.pi * np.arange(n_q) / (n_q * d)
+    kmat = np.zeros((n_q, size, size), complex)
+    cmat = np.zeros_like(kmat)
+    angles = (math.pi / 2, math.pi / 6, -math.pi / 6)
+    for r in range(n_rows):
+        for b, angle in enumerate(angles):
+            rb = r if b == 0 else r + 1
+            if rb >= n_rows:
+                continue
+            e = np.array([math.cos(angle), math.sin(angle)])
+            t = np.array([-e[1], e[0]])
+            p = np.exp(1j * qs * d * e[1])
+            interface = r == rows - 1 and rb == rows
+            spr = flyer if r < rows else target
+            gn = np.zeros((n_q, size), complex)
+            gs = np.zeros((n_q, size), complex)
+            ia, ib = r * dofs, rb * dofs
+            gn[:, ia : ia + 2] -= e
+            gn[:, ib : ib + 2] += e[None, :] * p[:, None]
+            gs[:, ia : ia + 2] -= t
+            gs[:, ib : ib + 2] += t[None, :] * p[:, None]
+            if rotation:
+                gs[:, ia + 2] -= d / 2
+                gs[:, ib + 2] -= (d / 2) * p
+            nn = np.conj(gn)[:, :, None] * gn[:, None, :]
+            if interface:
+                kmat += k_interface * nn
+                continue
+            kmat += spr.k_n * nn
+            kmat += spr.k_s * np.conj(gs)[:, :, None] * gs[:, None, :]
+            cmat += _gamma(spr, 1.0) * nn  # scaled by the damping ratio at the call
+    inv = []
+    for r in range(n_rows):
+        spr = flyer if r < rows else target
+        inv += [1 / spr.mass, 1 / spr.mass, 1 / spr.inertia][:dofs]
+    minv = np.sqrt(np.array(inv))
+    scale = minv[None, :, None] * minv[None, None, :]
+    return kmat * scale, cmat * scale
+
+
+@lru_cache(maxsize=64)
+def flyer_time_step_factor(
+    target: Springs,
+    flyer: Springs,
+    k_interface: float,
+    rotation: bool = True,
+    damping_ratio: float = 0.0,
+    rows: int = 6,
+    n_q: int = 32,
+) -> tuple[float, str]:
+    """Largest C (dt = C d / c_L of the target) for a target struck by a flyer of another
+    lattice, and which limit sets it: (C, "target" | "flyer" | "interface").
+
+    The smallest of three: the target's lattice (:func:`max_time_step_factor`), the flyer's
+    (its own C_f at dt = C_f d / c_L,f, so C_f c_L / c_L,f here) and a strip of flyer rows on
+    target rows joined by the contact (:func:`_strip_matrices`), which holds the modes the
+    interface adds. Damped, the strip's limit comes from the spectral radius of the damped
+    update, as for the bulk lattice.
+    """
+    c_t = max_time_step_factor(target, rotation, damping_ratio)
+    c_f = max_time_step_factor(flyer, rotation, damping_ratio) * target.c_l / flyer.c_l
+    kt, ct = _strip_matrices(target, flyer, k_interface, rotation, rows, n_q)
+    to_dt = target.d / target.c_l
+    w2 = np.linalg.eigvalsh(kt)
+    c_s = 2.0 / (math.sqrt(float(w2.max())) * to_dt)
+    if damping_ratio > 0.0:
+        ct = ct * damping_ratio
+        lo, hi = 0.0, c_s
+        while hi - lo > 1e-6 * c_s:
+            mid = 0.5 * (lo + hi)
+            if _radius(kt, ct, mid * to_dt, 1.0) <= 1.0 + 1e-6:
+                lo = mid
+            else:
+                hi = mid
+        c_s = lo
+    limits = {"target": c_t, "flyer": c_f, "interface": c_s}
+    which = min(limits, key=lambda k: (limits[k], k != "target"))  # a tie: the target's
+    return limits[which], which

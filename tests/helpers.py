@@ -84,7 +84,8 @@ def constants(spr, width, gamma=0.0):
     """The kernels' Constants bundle for springs ``spr`` (dt and the contact scalars unused)."""
     return Constants(
         1.0, spr.k_n, spr.k_s, spr.d, spr.mass, spr.inertia, float(width), float(gamma),
-        0.0, 1.0, 0.0, 0.0, 0.0,
+        0.0, 1.0, 0.0, 0.0, 0.0, 0, spr.k_n, spr.k_s, spr.mass, spr.inertia, float(gamma),
+        spr.k_n,
     )  # fmt: skip
 
 

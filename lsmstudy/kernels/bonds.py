@@ -367,7 +367,7 @@ def _aligned(m):
 @nb.njit(**JIT)
 def _chunk(
     ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx,
-    fy, tq, k_n, k_s, l0, width, rotation, fracture, energy, row_virial,
+    fy, tq, k_n, k_s, flyer_end, k_n_f, k_s_f, l0, width, rotation, fracture, energy, row_virial,
 ):  # fmt: skip
     """Bond forces of one chunk of rows; returns (fracture energy, bonds broken, strain energy,
     smallest squared length), the last two with ``energy`` only; with ``energy`` each slot's
@@ -393,6 +393,9 @@ def _chunk(
     for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
         odd = ((row_start + r) & 1) == 1
         base = r * C
+        # a row of a flyer of another material (particles [0, flyer_end)) has its springs
+        kn = k_n_f if base < flyer_end else k_n
+        ks = k_s_f if base < flyer_end else k_s
         # the last row has no slots to a next row (directions 1 and 2)
         for k in range(3 if r + 1 < n_rows else 1):
             e, m, du, dm2, vir = _direction(
@@ -411,8 +414,8 @@ def _chunk(
                 tq,
                 state,
                 e_break,
-                k_n,
-                k_s,
+                kn,
+                ks,
                 l0,
                 width,
                 rotation,
@@ -437,8 +440,8 @@ def _chunk(
 @nb.njit(parallel=True, **JIT)
 def _bonds_norot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
-    tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
-    row_virial,
+    tq, k_n, k_s, flyer_end, k_n_f, k_s_f, l0, width, fracture, energy, chunk_fracture,
+    chunk_breaks, chunk_sums, row_virial,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
@@ -463,6 +466,9 @@ def _bonds_norot(
                 tq,
                 k_n,
                 k_s,
+                flyer_end,
+                k_n_f,
+                k_s_f,
                 l0,
                 width,
                 False,
@@ -480,8 +486,8 @@ def _bonds_norot(
 @nb.njit(parallel=True, **JIT)
 def _bonds_rot(
     row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, x, y, th, fx, fy,
-    tq, k_n, k_s, l0, width, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
-    row_virial,
+    tq, k_n, k_s, flyer_end, k_n_f, k_s_f, l0, width, fracture, energy, chunk_fracture,
+    chunk_breaks, chunk_sums, row_virial,
 ):  # fmt: skip
     n_chunks = chunk_rows.shape[0] - 1
     for parity in range(2):
@@ -506,6 +512,9 @@ def _bonds_rot(
                 tq,
                 k_n,
                 k_s,
+                flyer_end,
+                k_n_f,
+                k_s_f,
                 l0,
                 width,
                 True,
@@ -550,6 +559,9 @@ def accumulate_bond_forces(s, p, k, books, rotation, fracture, energy):
         p.tau,
         k.k_n,
         k.k_s,
+        k.flyer_end,
+        k.flyer_k_n,
+        k.flyer_k_s,
         k.l0,
         k.width,
         fracture,
@@ -567,20 +579,33 @@ def accumulate_bond_forces(s, p, k, books, rotation, fracture, energy):
         _bonds_norot(*args)
     if k.gamma > 0.0:
         accumulate_damping_forces(
-            s.bond_j, s.bond_image, s.state, p.x, p.y, p.vx, p.vy, p.fx, p.fy, k.width, k.gamma
-        )
+            s.bond_j, s.bond_image, s.state, p.x, p.y, p.vx, p.vy, p.fx, p.fy, k.width, k.gamma,
+            k.flyer_end, k.flyer_gamma,
+        )  # fmt: skip
+
+
+@nb.njit(inline="always", **JIT)
+def slot_springs(i, k):
+    """(k_n, k_s) of a slot whose near end is particle i (Constants k): a flyer of another
+    material's (particles [0, k.flyer_end)) or the target's. A bond never joins the two."""
+    if i < k.flyer_end:
+        return k.flyer_k_n, k.flyer_k_s
+    return k.k_n, k.k_s
 
 
 @nb.njit(**JIT)
-def accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, width, gamma):
-    """The bond dashpots: F_i += gamma ((v_j - v_i) . n) n, F_j -= the same (serial)."""
+def accumulate_damping_forces(bond_j, bond_image, state, x, y, vx, vy, fx, fy, width, gamma,
+                              flyer_end, gamma_f):  # fmt: skip
+    """The bond dashpots: F_i += gamma ((v_j - v_i) . n) n, F_j -= the same (serial); gamma_f
+    for the slots of a flyer of another material (near end below flyer_end)."""
     n = x.shape[0]
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
         i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
         l2 = rx * rx + ry * ry
-        g = gamma * ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / l2
+        g_b = gamma_f if i < flyer_end else gamma
+        g = g_b * ((vx[j] - vx[i]) * rx + (vy[j] - vy[i]) * ry) / l2
         fx[i] += g * rx
         fy[i] += g * ry
         fx[j] -= g * rx
@@ -603,13 +628,14 @@ def bond_energy(s, p, k, rotation):
     """Strain energy stored in the intact bonds (Slots, Particles, Constants)."""
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
     x, y, th = p.x, p.y, p.theta
-    k_n, k_s, l0, width = k.k_n, k.k_s, k.l0, k.width
+    l0, width = k.l0, k.width
     n = x.shape[0]
     u = 0.0
     for b in range(bond_j.shape[0]):
         if state[b] != 1:
             continue
         _, _, _, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
+        k_n, k_s = slot_springs(b % n, k)
         u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
     return u
 
@@ -619,7 +645,7 @@ def bond_virial_xx(slots, weight, s, p, k, rotation):
     """Sum over the listed slots of weight * r_x * F_i,x (the xx virial of those bonds)."""
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
     x, y, th = p.x, p.y, p.theta
-    k_n, k_s, l0, width = k.k_n, k.k_s, k.l0, k.width
+    l0, width = k.l0, k.width
     n = x.shape[0]
     total = 0.0
     for q in range(slots.shape[0]):
@@ -627,6 +653,7 @@ def bond_virial_xx(slots, weight, s, p, k, rotation):
         if state[b] != 1:
             continue
         rx, ry, l, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
+        k_n, k_s = slot_springs(b % n, k)
         gx = (k_n * dn * rx - k_s * ds * l0 / l * ry) / l
         total += weight[q] * rx * gx
     return total
@@ -645,7 +672,7 @@ def bond_damping_power(s, p, k):
     """
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
     x, y, vx, vy, fx, fy, inv_mass = p.x, p.y, p.vx, p.vy, p.fx, p.fy, p.inv_mass
-    width, gamma, h = k.width, k.gamma, 0.5 * k.dt
+    width, h = k.width, 0.5 * k.dt
     n = x.shape[0]
     power = 0.0
     ahead = 0.0
@@ -653,6 +680,7 @@ def bond_damping_power(s, p, k):
         if state[b] != 1:
             continue
         i, j, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
+        gamma = k.flyer_gamma if i < k.flyer_end else k.gamma
         l = math.sqrt(rx * rx + ry * ry)
         dax = inv_mass[j] * fx[j] - inv_mass[i] * fx[i]
         day = inv_mass[j] * fy[j] - inv_mass[i] * fy[i]

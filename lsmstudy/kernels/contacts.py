@@ -186,7 +186,13 @@ def build_pairs(con, par, slots, width, cutoff):
     y_lo = box[:, 2].min()
     y_hi = box[:, 3].max()
     max_strips = strip_start.shape[0] - 1
-    ncx = max(1, min(int((x_hi - x_lo) / cutoff), max_strips))
+    # a state that has blown up (inf or NaN positions) must not index outside the cells: the
+    # float is bounded before it becomes an int (int(NaN) is undefined), the loop's checks then
+    # stop the run and say why
+    span = (x_hi - x_lo) / cutoff
+    if not span < max_strips:
+        span = max_strips
+    ncx = max(1, int(span))
     if width > 0.0:
         ncy = int(width / cutoff)
         periodic = ncy >= 3
@@ -205,9 +211,7 @@ def build_pairs(con, par, slots, width, cutoff):
     for q in nb.prange(n_cand):
         p = cand[q]
         yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
-        cx = min(int((x[p] - x_lo) / sx), ncx - 1)
-        cy = min(int((yy - y_lo) / sy), ncy - 1)
-        cell[q] = cx * ncy + cy
+        cell[q] = _cell_index((x[p] - x_lo) / sx, ncx) * ncy + _cell_index((yy - y_lo) / sy, ncy)
     for q in range(n_cand):
         head[cell[q] + 1] += 1
     for c in range(n_cells):
@@ -274,18 +278,56 @@ def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
 
 
 @nb.njit(inline="always", **JIT)
+def _cell_index(f, n):
+    """int(f) bounded to 0..n-1, NaN to 0 (a blown-up state stays inside the cells)."""
+    if not f > 0.0:
+        return 0
+    if f >= n - 1:
+        return n - 1
+    return int(f)
+
+
+@nb.njit(inline="always", **JIT)
 def friction_cap(mass, dt):
     """1/2 m_eff / dt with m_eff = m / 6: the no-overshoot cap is |F_t| <= this * |v_t|."""
     return 0.5 * (mass / 6.0) / dt
 
 
 @nb.njit(inline="always", **JIT)
-def _contact(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_n, d, width, mu, v_eps,
-             ft_cap, rotation):  # fmt: skip
+def flyer_pairs(k):
+    """What a contact with a particle of a flyer of another material needs (Constants k):
+    (flyer_end, the flyer's k_n, the interface's k_n, the friction caps of a flyer-flyer and of
+    a flyer-target pair: that of the lighter particle)."""
+    return (
+        k.flyer_end,
+        k.flyer_k_n,
+        k.interface_k_n,
+        friction_cap(k.flyer_mass, k.dt),
+        friction_cap(min(k.mass, k.flyer_mass), k.dt),
+    )
+
+
+@nb.njit(inline="always", **JIT)
+def pair_springs(i, j, k_n, ft_cap, fl):
+    """(normal stiffness, friction cap) of a contact between particles i and j: the target's
+    (k_n, ft_cap) unless one is a particle of a flyer of another material (fl: ``flyer_pairs``)."""
+    fe = fl[0]
+    if i >= fe and j >= fe:
+        return k_n, ft_cap
+    if i < fe and j < fe:
+        return fl[1], fl[3]
+    return fl[2], fl[4]
+
+
+@nb.njit(inline="always", **JIT)
+def _contact(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_t, d, width, mu, v_eps,
+             cap_t, fl, rotation):  # fmt: skip
     """Forces of pair q on both ends; stores its tangential force; returns (its strain energy,
-    its squared length)."""
+    its squared length). k_t, cap_t: the target's stiffness and friction cap; fl: the flyer's
+    (``flyer_pairs``)."""
     i = pair_i[q]
     j = pair_j[q]
+    k_n, ft_cap = pair_springs(i, j, k_t, cap_t, fl)
     rx = x[j] - x[i]
     ry = min_image(y[j] - y[i], width)
     l2 = rx * rx + ry * ry
@@ -339,6 +381,7 @@ def _contact_strips(con, par, k, ft_cap, rotation):
     x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
     fx, fy, tq = par.fx, par.fy, par.tau
     k_n, d, width, mu, v_eps = k.k_n, k.l0, k.width, k.mu, k.v_eps
+    fl = flyer_pairs(k)
     n_strips = con.counts[N_STRIPS]
     for parity in range(2):
         m = (n_strips - parity + 1) // 2
@@ -353,7 +396,7 @@ def _contact_strips(con, par, k, ft_cap, rotation):
             for q in range(strip_start[s], strip_start[s + 1]):
                 du, l2 = _contact(
                     q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_n, d, width, mu,
-                    v_eps, ft_cap, rotation,
+                    v_eps, ft_cap, fl, rotation,
                 )  # fmt: skip
                 u += du
                 m2 = min(m2, l2)
@@ -380,10 +423,11 @@ def accumulate_contact_forces(con, par, k, ft_cap, rotation):
     x, y, vx, vy, om = par.x, par.y, par.vx, par.vy, par.omega
     fx, fy, tq = par.fx, par.fy, par.tau
     m2 = np.inf
+    fl = flyer_pairs(k)
     for q in range(counts[N_MAIN], counts[N_PAIRS]):
         du, l2 = _contact(
             q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k.k_n, k.l0, k.width, k.mu,
-            k.v_eps, ft_cap, rotation,
+            k.v_eps, ft_cap, fl, rotation,
         )  # fmt: skip
         u += du
         m2 = min(m2, l2)
@@ -465,13 +509,15 @@ def contact_virial_xx(con, par, k, slab, n_slabs):
     n_pairs = con.counts[N_PAIRS]
     pair_i, pair_j, pair_ft = con.pair_i, con.pair_j, con.pair_ft
     x, y = par.x, par.y
-    k_n, d, width = k.k_n, k.l0, k.width
+    d, width = k.l0, k.width
+    fl = flyer_pairs(k)
     out = np.zeros(n_slabs)
     for q in range(n_pairs):
         i = pair_i[q]
         j = pair_j[q]
         if slab[i] < 0 and slab[j] < 0:
             continue
+        k_n, _ = pair_springs(i, j, k.k_n, 0.0, fl)
         rx = x[j] - x[i]
         ry = min_image(y[j] - y[i], width)
         l2 = rx * rx + ry * ry

@@ -17,7 +17,7 @@ depend on the buffers' capacity.
 import numba as nb
 import numpy as np
 
-from .bonds import accumulate_bond_forces, bond_damping_power, slot_geometry
+from .bonds import accumulate_bond_forces, bond_damping_power, slot_geometry, slot_springs
 from .contacts import (
     accumulate_contact_forces,
     build_pairs,
@@ -94,19 +94,29 @@ def kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_rati
 
 @nb.njit(**JIT)
 def kinetic_energy(par, k, rotation):
-    """Translational and rotational kinetic energy (equal masses; Particles, Constants).
+    """Translational and rotational kinetic energy (Particles, Constants): the target's mass,
+    and a flyer of another material's for its particles [0, k.flyer_end).
 
     Serial on purpose: a parallel reduction's order depends on the thread count, and the
     outputs are the same to the bit for any number of threads.
     """
-    vx, vy, om, mass, inertia = par.vx, par.vy, par.omega, k.mass, k.inertia
+    vx, vy, om = par.vx, par.vy, par.omega
+    fe = k.flyer_end
+    e = _kinetic_range(fe, vx.shape[0], vx, vy, om, k.mass, k.inertia, rotation)
+    if fe > 0:
+        e += _kinetic_range(0, fe, vx, vy, om, k.flyer_mass, k.flyer_inertia, rotation)
+    return e
+
+
+@nb.njit(**JIT)
+def _kinetic_range(lo, hi, vx, vy, om, mass, inertia, rotation):
     e = 0.0
-    for i in range(vx.shape[0]):
+    for i in range(lo, hi):
         e += vx[i] * vx[i] + vy[i] * vy[i]
     e *= 0.5 * mass
     if rotation:
         r = 0.0
-        for i in range(om.shape[0]):
+        for i in range(lo, hi):
             r += om[i] * om[i]
         e += 0.5 * inertia * r
     return e
@@ -324,7 +334,8 @@ def state_energy(par, s, k, rotation):
     """
     x, y, th, vx, vy, om = par.x, par.y, par.theta, par.vx, par.vy, par.omega
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
-    k_n, k_s, l0, width, mass, inertia = k.k_n, k.k_s, k.l0, k.width, k.mass, k.inertia
+    l0, width, mass, inertia = k.l0, k.width, k.mass, k.inertia
+    fe = k.flyer_end
     chunk_rows, n_cols = s.chunk_rows, s.n_cols
     n = x.shape[0]
     n_chunks = chunk_rows.shape[0] - 1
@@ -333,11 +344,19 @@ def state_energy(par, s, k, rotation):
         lo, hi = chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols
         e_kin = 0.0
         e_rot = 0.0
+        f_kin = 0.0  # a flyer of another material's particles [0, fe)
+        f_rot = 0.0
         u = 0.0
         for i in range(lo, hi):
-            e_kin += vx[i] * vx[i] + vy[i] * vy[i]
-            if rotation:
-                e_rot += om[i] * om[i]
+            if i < fe:
+                f_kin += vx[i] * vx[i] + vy[i] * vy[i]
+                if rotation:
+                    f_rot += om[i] * om[i]
+            else:
+                e_kin += vx[i] * vx[i] + vy[i] * vy[i]
+                if rotation:
+                    e_rot += om[i] * om[i]
+            k_n, k_s = slot_springs(i, k)
             for q in range(3):
                 b = q * n + i
                 if state[b] != 1:
@@ -347,6 +366,8 @@ def state_energy(par, s, k, rotation):
                 )
                 u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
         part[c] = 0.5 * mass * e_kin + 0.5 * inertia * e_rot + u
+        if fe > lo:
+            part[c] += 0.5 * k.flyer_mass * f_kin + 0.5 * k.flyer_inertia * f_rot
     total = 0.0
     for c in range(n_chunks):
         total += part[c]

@@ -26,9 +26,10 @@ from .bonds import (
     _slot_columns,
     asin_series,
     slot_geometry,
+    slot_springs,
     wrap_angle,
 )
-from .contacts import min_image
+from .contacts import flyer_pairs, min_image, pair_springs
 from .jit import JIT
 from .state import MEASURED, N_MAIN, N_PAIRS, N_STEPS, N_STRIPS
 
@@ -83,8 +84,9 @@ def _energy_run(k, lo, hi, i0, j0, shift, n, x, y, th, state, k_n, k_s, l0, rota
 
 
 @nb.njit(**JIT)
-def _energy_chunk(ch, s, x, y, th, k_n, k_s, l0, width, rotation):
-    """(strain energy, smallest squared bond length) of the intact bonds of one chunk of rows."""
+def _energy_chunk(ch, s, x, y, th, k_t, k_st, flyer_end, k_nf, k_sf, l0, width, rotation):
+    """(strain energy, smallest squared bond length) of the intact bonds of one chunk of rows
+    (the springs of a flyer of another material on its rows: particles below flyer_end)."""
     row_start, n_rows, C, chunk_rows = s.row_start, s.n_rows, s.n_cols, s.chunk_rows
     bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
     n = x.shape[0]
@@ -96,6 +98,8 @@ def _energy_chunk(ch, s, x, y, th, k_n, k_s, l0, width, rotation):
     for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
         odd = ((row_start + r) & 1) == 1
         base = r * C
+        k_n = k_nf if base < flyer_end else k_t
+        k_s = k_sf if base < flyer_end else k_st
         for k in range(3 if r + 1 < n_rows else 1):
             lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
             jrow = base if k == 0 else base + C
@@ -169,9 +173,16 @@ def _one_chunk(ch, par, s, k, target, parts, rotation, measured):
     x, y, th, vx, vy = par.x, par.y, par.theta, par.vx, par.vy
     if not measured:
         parts[ch, 3], parts[ch, 4] = _energy_chunk(
-            ch, s, x, y, th, k.k_n, k.k_s, k.l0, k.width, rotation
+            ch, s, x, y, th, k.k_n, k.k_s, k.flyer_end, k.flyer_k_n, k.flyer_k_s, k.l0, k.width,
+            rotation,
+        )  # fmt: skip
+    # a flyer of another material: its particles [0, flyer_end) with its mass
+    fe = min(max(k.flyer_end, lo), hi)
+    parts[ch, 0] = _kinetic_chunk(fe, hi, vx, vy, par.omega, k.mass, k.inertia, rotation)
+    if fe > lo:
+        parts[ch, 0] += _kinetic_chunk(
+            lo, fe, vx, vy, par.omega, k.flyer_mass, k.flyer_inertia, rotation
         )
-    parts[ch, 0] = _kinetic_chunk(lo, hi, vx, vy, par.omega, k.mass, k.inertia, rotation)
     n = x.shape[0]
     state = s.state
     broken = 0
@@ -213,12 +224,14 @@ def chunk_sums(par, s, con, k, books, target, rotation):
 
 
 @nb.njit(inline="always", **JIT)
-def _pair_virial(q, con, x, y, k_n, d, width, slab, vir, row):
-    """Adds pair q's 1/2 r_x F_x to vir[row, probe] of each end in a probe slab."""
+def _pair_virial(q, con, x, y, k_t, d, width, slab, vir, row, fl):
+    """Adds pair q's 1/2 r_x F_x to vir[row, probe] of each end in a probe slab (k_t: the
+    target's contact stiffness; fl: ``contacts.flyer_pairs``)."""
     i = con.pair_i[q]
     j = con.pair_j[q]
     if slab[i] < 0 and slab[j] < 0:
         return
+    k_n, _ = pair_springs(i, j, k_t, 0.0, fl)
     rx = x[j] - x[i]
     ry = min_image(y[j] - y[i], width)
     l2 = rx * rx + ry * ry
@@ -232,11 +245,11 @@ def _pair_virial(q, con, x, y, k_n, d, width, slab, vir, row):
 
 
 @nb.njit(parallel=True, **JIT)
-def _pair_strips(con, x, y, k_n, d, width, slab, vir):
+def _pair_strips(con, x, y, k_n, d, width, slab, vir, fl):
     start = con.strip_start
     for s in nb.prange(con.counts[N_STRIPS]):
         for q in range(start[s], start[s + 1]):
-            _pair_virial(q, con, x, y, k_n, d, width, slab, vir, s)
+            _pair_virial(q, con, x, y, k_n, d, width, slab, vir, s, fl)
 
 
 @nb.njit(**JIT)
@@ -249,9 +262,10 @@ def pair_sums(con, par, k, slab, n_probes):
     out = np.zeros(n_probes)
     if n_probes > 0:
         vir = np.zeros((n_strips + 1, n_probes))
-        _pair_strips(con, x, y, k.k_n, k.l0, k.width, slab, vir)
+        fl = flyer_pairs(k)
+        _pair_strips(con, x, y, k.k_n, k.l0, k.width, slab, vir, fl)
         for q in range(con.counts[N_MAIN], con.counts[N_PAIRS]):
-            _pair_virial(q, con, x, y, k.k_n, k.l0, k.width, slab, vir, n_strips)
+            _pair_virial(q, con, x, y, k.k_n, k.l0, k.width, slab, vir, n_strips, fl)
         for s in range(n_strips + 1):
             for p in range(n_probes):
                 out[p] += vir[s, p]
@@ -305,5 +319,6 @@ def take(par, s, con, k, books, rotation, contacts, target, rear_idx, members, m
             rx, ry, l, dn, ds = slot_geometry(
                 b, n, s.bond_j, s.bond_image, x, y, th, k.width, k.l0, rotation
             )
-            w += weights[q] * rx * (k.k_n * dn * rx - k.k_s * ds * k.l0 / l * ry) / l
+            k_n, k_s = slot_springs(b % n, k)
+            w += weights[q] * rx * (k_n * dn * rx - k_s * ds * k.l0 / l * ry) / l
         out[SAMPLE_SIZE + n_probes + p] = w + vir[p]

@@ -62,6 +62,10 @@ Contacts = namedtuple(
 #: rest length l0 = d (m), particle mass and moment of inertia (per m), the y period (m), the
 #: bond dashpot gamma, friction coefficient mu and regularisation v_eps (m/s), contact skin
 #: (m), the rear dashpot's impedance per particle (rho c_L d) and the piston velocity (m/s).
+#: A flyer of another material: particles [0, flyer_end) (int; 0: none, the flyer is of the
+#: target's material) have the flyer's springs, mass, moment of inertia and dashpot; a contact
+#: between one of them and a target particle has the normal stiffness interface_k_n (where
+#: flyer_end is 0 these equal the target's, and nothing reads them).
 Constants = namedtuple(
     "Constants",
     [
@@ -78,6 +82,13 @@ Constants = namedtuple(
         "skin",
         "rear_impedance",
         "piston_velocity",
+        "flyer_end",
+        "flyer_k_n",
+        "flyer_k_s",
+        "flyer_mass",
+        "flyer_inertia",
+        "flyer_gamma",
+        "interface_k_n",
     ],
 )
 
