@@ -1,8 +1,8 @@
 """The paper's figures (issue 10): ``python -m lsmstudy.figures all [--quick]``.
 
-Three studies under ``studies/paper/`` (``waves``, ``shielding``, ``snapshots``; small versions
-in ``studies/paper/quick/``) run on the study platform (resumable: a case already in
-``results/paper/<study>/cases/`` is not run again), and this module draws F1-F8 from their case
+Four studies under ``studies/paper/`` (``waves``, ``shielding``, ``snapshots``, ``flyers``;
+small versions in ``studies/paper/quick/``) run on the study platform (resumable: a case already
+in ``results/paper/<study>/cases/`` is not run again), and this module draws F1-F9 from their case
 files. Each figure function returns what it measured and the claims it checked, which
 :func:`main` writes beside the PNGs (``figures.json``, ``figures.md``). docs/figures.md says
 what each figure shows and why each measure is defined as it is.
@@ -22,7 +22,9 @@ Measures (each a small function, tested on records of known answer in tests/test
   elastic: no HEL;
 - void states by depth, from ``void_depth`` and ``void_state`` of each case file;
 - the energy partition: each ledger term at the end over the initial total (the flyer's
-  kinetic energy).
+  kinetic energy);
+- the impedance match (:func:`impedance_match`): ``2 v Z_f / (Z_f + Z_t)`` against the median
+  free-surface velocity from a quarter to 85 % of the flyer's pulse ``2 L_f / c_L,f``.
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 STUDY_DIR = REPO / "studies" / "paper"
-STUDIES = ("waves", "shielding", "snapshots")
+STUDIES = ("waves", "shielding", "snapshots", "flyers")
 DOC_FIGURES = REPO / "docs" / "figures"
 QUICK_FIGURES = REPO / "results" / "paper-quick" / "figures"
 
@@ -203,6 +205,38 @@ ENERGY_TERMS = (
 )
 
 
+def impedance_match(ds) -> dict:
+    """The elastic impedance match of a flyer impact, and what the free surface measured.
+
+    ``u = v Z_f / (Z_f + Z_t)`` with ``Z = rho c_L`` (the flyer's from ``used.drive.*``, or the
+    target's own where the flyer is of its material); a free surface doubles it. ``plateau``:
+    the median free-surface velocity from a quarter to 85 % of the flyer's pulse ``2 L_f /
+    c_L,f`` after the elastic arrival ``L / c_L``.
+    """
+    a = ds.attrs
+    c_t = float(ds.longitudinal_wave_speed)
+    z_t = float(a["used.material.density"]) * c_t
+    z_f = float(a.get("used.drive.impedance", z_t))
+    c_f = float(a.get("used.drive.longitudinal_wave_speed", c_t))
+    v = float(a["case.drive.velocity"])
+    arrival = float(ds.sample_length) / c_t
+    pulse = 2.0 * float(ds.flyer_thickness) / c_f
+    t = ds.time.values
+    u = ds.free_surface_velocity.values
+    window = (t > arrival + 0.25 * pulse) & (t < arrival + 0.85 * pulse)
+    plateau = float(np.median(u[window])) if window.any() else math.nan
+    return {
+        "velocity": v,
+        "flyer_impedance": z_f,
+        "target_impedance": z_t,
+        "predicted": 2.0 * v * z_f / (z_f + z_t),
+        "plateau": plateau,
+        "arrival": arrival,
+        "pulse": pulse,
+        "stress": z_t * v * z_f / (z_f + z_t),
+    }
+
+
 def energy_partition(ds) -> dict:
     """Each ledger term at the end over the initial total (the flyer's kinetic energy and the
     contacts' strain at t = 0); ``error`` the part the books miss."""
@@ -233,6 +267,7 @@ class Runs:
                 "porosity": c.case["voids"]["porosity"],
                 "velocity": c.case["drive"]["velocity"],
                 "seed": c.case["seed"],
+                "flyer": c.case["drive"]["material"],
             }
             self.items.append((key, ds))
         self.n_cases = len(study.cases)
@@ -259,8 +294,13 @@ class Runs:
         text = (
             f"{a.get('case.material.preset', 'custom')}, L {a['case.sample.length'] * 1e3:g} mm"
             f" x W {a['case.sample.width'] * 1e3:g} mm, d {d_um:g} um, "
-            f"flyer {a['case.drive.thickness'] * 1e3:g} mm, voids "
-            f"{a['case.voids.diameter'] * 1e6:g} um, {seed_text}, {end}"
+            f"flyer {a['case.drive.thickness'] * 1e3:g} mm, "
+            + (
+                f"voids {a['case.voids.diameter'] * 1e6:g} um"
+                if any(p > 0 for p in self.values("porosity"))
+                else "dense"
+            )
+            + f", {seed_text}, {end}"
         )
         if unsettled and end == "settled end":
             text += f" ({unsettled} unsettled)"
@@ -1213,6 +1253,135 @@ def figure_energy(runs: Runs, out: Path, plt):
     return Drawn("F8", str(path), caption, claims, numbers)
 
 
+# -- F9: the flyer's material --------------------------------------------------------------
+def _flyer_name(key: str, ds) -> str:
+    return "alumina (target's)" if key == "target" else key
+
+
+def figure_flyers(runs: Runs, out: Path, plt):
+    vel = runs.values("velocity")
+    lo, hi = vel[0], vel[-1]
+    flyers = sorted(
+        runs.values("flyer"), key=lambda f: impedance_match(runs.one(flyer=f))["flyer_impedance"]
+    )
+    colours = _colours(plt, len(flyers), "plasma")
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 3.9), layout="constrained")
+    numbers, claims = {}, []
+    ax = axes[0]
+    t_max = 0.0
+    for i, f in enumerate(flyers):
+        ds = runs.one(flyer=f, velocity=lo)
+        if ds is None:
+            continue
+        m = impedance_match(ds)
+        numbers[f"v{lo:g}_{f}"] = m
+        t = _ns(ds.time.values)
+        ax.plot(t, ds.free_surface_velocity, color=colours[i], lw=1.0, label=_flyer_name(f, ds))
+        t0, t1 = m["arrival"] * 1e9, (m["arrival"] + m["pulse"]) * 1e9
+        ax.hlines(m["predicted"], t0, t1, colors=colours[i], linestyles="--", lw=0.9)
+        t_max = max(t_max, t1 + 0.6 * m["pulse"] * 1e9)
+    ax.plot([], [], "k--", lw=0.9, label="2u, impedance match")
+    ax.set_xlim(0.8 * numbers[f"v{lo:g}_{flyers[0]}"]["arrival"] * 1e9, t_max)
+    ax.set_xlabel("time since impact (ns)")
+    ax.set_ylabel("free-surface velocity (m/s)")
+    ax.set_title(f"(a) free-surface records, impact velocity {lo:g} m/s")
+    # below the plateaus, right of the light flyer's pulse: where no record is
+    ax.legend(loc="lower right", bbox_to_anchor=(1.0, 0.04), fontsize=7)
+    ax.grid(alpha=0.3)
+    ax = axes[1]
+    z_t = None
+    for i, f in enumerate(flyers):
+        m = numbers.get(f"v{lo:g}_{f}")
+        if m is None:
+            continue
+        z_t = m["target_impedance"]
+        ratio = m["flyer_impedance"] / (m["flyer_impedance"] + z_t)
+        ax.plot(ratio, m["plateau"] / lo, "o", color=colours[i], label=_flyer_name(f, None))
+    r = np.linspace(0.2, 0.8, 2)
+    ax.plot(r, 2 * r, "k-", lw=0.8, label="2 Z_f / (Z_f + Z_t)")
+    ax.set_xlabel("Z_f / (Z_f + Z_t)")
+    ax.set_ylabel("free-surface plateau / impact velocity")
+    ax.set_title(f"(b) plateau against the impedance match, {lo:g} m/s")
+    ax.legend(loc="upper left")
+    ax.grid(alpha=0.3)
+    ax = axes[2]
+    high = [v for v in vel if v != lo] or [hi]
+    width = 0.8 / len(high)
+    hatches = ("", "//", "..", "xx")
+    for j, v in enumerate(high):
+        for i, f in enumerate(flyers):
+            ds = runs.one(flyer=f, velocity=v)
+            if ds is None:
+                continue
+            m = impedance_match(ds)
+            damage = float(ds.damage_fraction.values[-1])
+            numbers[f"v{v:g}_{f}"] = {**m, "damage_fraction": damage, "settled": int(ds.settled)}
+            x = i + (j - (len(high) - 1) / 2) * width
+            ax.bar(
+                x,
+                damage,
+                width=0.95 * width,
+                color=colours[i],
+                hatch=hatches[j % 4],
+                edgecolor="white",
+                label=f"{v:g} m/s" if i == 0 else None,
+            )
+            ax.text(x, damage, f"{m['stress'] / 1e9:.0f}", ha="center", va="bottom", fontsize=6.5)
+    ax.set_xticks(range(len(flyers)), [_flyer_name(f, None).split(" ")[0] for f in flyers])
+    ax.set_xlabel("flyer (by impedance)")
+    ax.set_ylabel("damage fraction at the end")
+    ax.set_title("(c) damage at the end (labels: elastic match stress, GPa)")
+    ax.legend(loc="upper left", title="impact velocity")
+    ax.grid(alpha=0.3, axis="y")
+    ax.margins(y=0.2)
+    fig.suptitle(
+        f"F9 the flyer's material sets the stress (elastic flyers, drive.material)\n{runs.scene()}",
+        fontsize=9,
+    )
+    path = _save(fig, out, "F9_flyers", plt)
+    errors = {
+        f: numbers[f"v{lo:g}_{f}"]["plateau"] / numbers[f"v{lo:g}_{f}"]["predicted"] - 1
+        for f in flyers
+        if f"v{lo:g}_{f}" in numbers
+    }
+    if errors:
+        worst = max(errors, key=lambda f: abs(errors[f]))
+        claims.append(
+            Claim(
+                f"at {lo:g} m/s every flyer's free-surface plateau is the elastic impedance match "
+                "2 v Z_f / (Z_f + Z_t) within 2 %",
+                bool(all(abs(e) <= 0.02 for e in errors.values())),
+                ", ".join(f"{f} {e * 100:+.2f} %" for f, e in errors.items()) + f" (worst {worst})",
+            )
+        )
+    for v in high:
+        damage = [
+            numbers[f"v{v:g}_{f}"]["damage_fraction"] for f in flyers if f"v{v:g}_{f}" in numbers
+        ]
+        if len(damage) < 2:
+            continue
+        claims.append(
+            Claim(
+                f"at {v:g} m/s a flyer of higher impedance (a higher stress) leaves no less "
+                "damage, "
+                "and the lightest flyer less than the heaviest",
+                bool(
+                    all(b >= a - 0.005 for a, b in zip(damage, damage[1:], strict=False))
+                    and damage[-1] > damage[0]
+                ),
+                "damage fraction " + ", ".join(f"{d:.3f}" for d in damage) + " by impedance",
+            )
+        )
+    caption = (
+        "Dense alumina struck by flyers of four materials (elastic flyers, their density and c_L "
+        "exact). (a) Free-surface velocity at the low impact velocity, dashed: the elastic "
+        "impedance match 2u, drawn over the flyer's pulse 2 L_f / c_L,f from the arrival. (b) The measured plateau "
+        "against the match. (c) The damage each flyer leaves at the higher velocities, labelled "
+        "with the elastic match stress Z_t u."
+    )
+    return Drawn("F9", str(path), caption, claims, numbers)
+
+
 FIGURES = {
     "F1": ("waves", figure_records),
     "F2": ("snapshots", figure_snapshots),
@@ -1222,6 +1391,7 @@ FIGURES = {
     "F6": ("waves", figure_waves),
     "F7": ("waves", figure_hel),
     "F8": ("shielding", figure_energy),
+    "F9": ("flyers", figure_flyers),
 }
 
 
@@ -1312,7 +1482,7 @@ def write_summary(drawn: list, out: Path, meta: dict) -> Path:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m lsmstudy.figures",
-        description="Run the paper's studies (resumable) and draw its figures F1-F8.",
+        description="Run the paper's studies (resumable) and draw its figures F1-F9.",
     )
     parser.add_argument("what", choices=["all", "run", "draw"], help="run and draw, or one")
     parser.add_argument("--quick", action="store_true", help="the small versions (< 3 min)")

@@ -157,9 +157,9 @@ def test_energy_partition_shares_of_the_initial_total():
 
 @pytest.mark.slow
 def test_the_quick_figures_are_drawn_and_their_claims_hold(tmp_path):
-    """make figures-quick, into a temporary folder: the three small studies run on two dask
+    """make figures-quick, into a temporary folder: the four small studies run on two dask
     workers, every figure is drawn, and each claim holds at this size (the paper-claim scene
-    of tests/test_shielding.py for F3-F5 and F8)."""
+    of tests/test_shielding.py for F3-F5 and F8; three flyers for F9)."""
     import json
 
     from lsmstudy.combine import open_study
@@ -192,3 +192,37 @@ def test_the_quick_figures_are_drawn_and_their_claims_hold(tmp_path):
     got = drawn["F5"]["numbers"]["v600_p0.3"]["shielded_over_L"]
     want = grid.shielded_depth.sel(porosity=0.3, impact_velocity=600.0).values / length
     np.testing.assert_allclose(sorted(got), sorted(want), atol=1e-6)  # figures.json: 6 digits
+
+
+def test_impedance_match_reads_the_flyer_and_measures_the_plateau():
+    # a tungsten-like flyer (Z_f = 19300 x 5218) on alumina (3900 x 10407): u = 0.7127 v
+    c_t, c_f, length, flyer, v = 10407.0, 5218.0, 1e-3, 0.25e-3, 100.0
+    z_t, z_f = 3900.0 * c_t, 19300.0 * c_f
+    arrival, pulse = length / c_t, 2 * flyer / c_f
+    t = np.arange(0, 2000) * 0.2 * NS
+    level = 2 * v * z_f / (z_f + z_t)
+    ringing = 5.0 * np.sin(2 * np.pi * t / (3 * NS))
+    u = np.where((t > arrival) & (t < arrival + pulse), level + ringing, 0.0)
+    ds = xr.Dataset(
+        {
+            "free_surface_velocity": ("time", u),
+            "longitudinal_wave_speed": c_t,
+            "sample_length": length,
+            "flyer_thickness": flyer,
+        },
+        coords={"time": t},
+        attrs={
+            "used.material.density": 3900.0,
+            "used.drive.impedance": z_f,
+            "used.drive.longitudinal_wave_speed": c_f,
+            "case.drive.velocity": v,
+        },
+    )
+    m = F.impedance_match(ds)
+    assert m["predicted"] == pytest.approx(2 * 0.71270 * v, rel=1e-4)
+    assert m["plateau"] == pytest.approx(level, abs=0.5)  # the median over the ringing
+    assert m["pulse"] == pytest.approx(pulse) and m["stress"] == pytest.approx(z_t * level / 2)
+    # the target's own flyer (no used.drive.*): the symmetric match, u = v / 2
+    for key in ("used.drive.impedance", "used.drive.longitudinal_wave_speed"):
+        del ds.attrs[key]
+    assert F.impedance_match(ds)["predicted"] == pytest.approx(v)
