@@ -36,7 +36,12 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     ),
     "damage_fraction": (("time",), "1", "broken / initial bonds in the target"),
     "wall_time": ((), "s", "wall-clock time of the whole run"),
-    "loop_time": ((), "s", "wall-clock time of the time loop alone"),
+    "loop_time": (
+        (),
+        "s",
+        "wall-clock time of the time loop alone (with the output samples where a small scene "
+        "takes them inside it)",
+    ),
     "compile_time": ((), "s", "numba compilation (or cache load) time of this process"),
     "n_particles": ((), "1", "number of particles present (flyer and target, voids excluded)"),
     "n_bonds": ((), "1", "number of bonds at the start"),

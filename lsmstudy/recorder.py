@@ -2,6 +2,10 @@
 
 The energy columns and the total come from the ledger (``kernels.state.LEDGER``); the error is
 energy_error = |total - initial total - input| / max(initial total + input so far).
+
+A small scene (up to ``COMPILED_UP_TO`` particles) takes its samples inside the compiled loop
+(``Recorder.advance``, ``kernels.record``): the same numbers, to the bit, without the Python
+work of a sample, which there costs as much as the steps between two samples.
 """
 
 from __future__ import annotations
@@ -19,10 +23,22 @@ from .kernels.sample import (
     SAMPLE_SIZE,
     take,
 )
-from .kernels.state import ACC_CONTACT, BOOKED, BOOKED_PENDING, GUARD_E0, GUARD_SCALE, LEDGER
+from .kernels.state import (
+    ACC_CONTACT,
+    BOOKED,
+    BOOKED_PENDING,
+    GUARD_E0,
+    GUARD_SCALE,
+    LEDGER,
+    N_STEPS,
+)
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
 SERIES = ("free_surface_velocity", *ENERGY_TERMS, "energy_error", "damage_fraction")
+# scenes of up to this many particles sample inside the compiled loop. A Python sample and the
+# call into the loop before it cost about 30 us (measured on a 480-particle scene, where two
+# steps take about 130 us); a scene of 26,670 particles takes 2 ms a step
+COMPILED_UP_TO = 10_000
 
 
 def energy_error(energies: dict, e0: float | None, e_scale: float) -> tuple[float, float, float]:
@@ -95,6 +111,8 @@ class Recorder:
         self._target = np.ascontiguousarray(sim.target_bond)
         self._n_target = sim.n_target_bonds0
         self._out = np.zeros(SAMPLE_SIZE + 2 * (self._member_start.size - 1))
+        #: whether this run's samples are taken inside the compiled loop (``advance``)
+        self.compiled = n <= COMPILED_UP_TO
         self.time: list[float] = []
         self.columns: dict[str, list[float]] = {k: [] for k in SERIES}
         self.probe_velocity: list[np.ndarray] = []
@@ -158,6 +176,84 @@ class Recorder:
         self.finite = bool(out[S_FINITE] == 1.0)
         self.min_separation = float(out[S_MIN_SEPARATION])
         return err
+
+    def advance(self, sim, stop: int, per_sample: int, n_max: int, tolerance: float) -> None:
+        """Run ``sim`` to step ``stop``, taking the sample of every step on the way that is a
+        multiple of ``per_sample`` or is ``n_max`` (the last), as ``Simulation.advance`` and
+        ``sample`` between them would: the same measured force passes, numbers and checks
+        (a failed check raises ``ModelValidityError`` at its sample). The run's first sample
+        is ``sample``'s."""
+        from .kernels.record import INVALID, REACHED, advance_recording, log_width
+
+        sc = sim.scene
+        m = self._member_start.size - 1
+        log = np.empty(((stop - sim.step) // per_sample + 2, log_width(m)))
+        n_log = 0
+        limit = 0.5 * sc.springs.d  # Simulation.check_validity's
+        while True:
+            code, n_log = advance_recording(
+                stop,
+                per_sample,
+                n_max,
+                tolerance,
+                limit,
+                sim.particles,
+                sim.slots,
+                sim.contacts,
+                sim.constants,
+                sim.boundary,
+                sim.books,
+                sim.guard,
+                sim.guard_every,
+                sc.rotation,
+                sc.fracture,
+                sc.contacts,
+                self._target,
+                self._n_target,
+                self._members,
+                self._member_start,
+                self._slots,
+                self._weights,
+                self._slot_start,
+                self._rows,
+                self._row_start,
+                self._slab,
+                self._per_member if self.probes is not None else np.zeros(0),
+                self._out,
+                log,
+                n_log,
+            )
+            sim.step = int(sim.contacts.counts[N_STEPS])
+            sim.time = sim.step * sc.dt
+            if code != REACHED and code != INVALID:
+                sim.serve_loop()  # grow the pair buffers (or stop on the energy guard)
+                continue
+            self._extend(log[:n_log])
+            if code == INVALID:
+                sim.check_validity(self.columns["energy_error"][-1], tolerance, self.finite,
+                                   self.min_separation)  # fmt: skip
+                raise AssertionError("a compiled sample failed a check that passes in Python")
+            return
+
+    def _extend(self, log: np.ndarray) -> None:
+        """Append the rows of ``kernels.record``'s log."""
+        from .kernels import record as r
+
+        if not log.shape[0]:
+            return
+        self.time.extend(log[:, r.L_TIME].tolist())
+        cols = self.columns
+        cols["free_surface_velocity"].extend(log[:, r.L_FREE_SURFACE].tolist())
+        for q, key in enumerate(ENERGY_TERMS):
+            cols[key].extend(log[:, r.L_LEDGER + q].tolist())
+        cols["energy_error"].extend(log[:, r.L_ERROR].tolist())
+        cols["damage_fraction"].extend(log[:, r.L_DAMAGE].tolist())
+        if self.probes is not None:
+            m = self._member_start.size - 1
+            self.probe_velocity.extend(log[:, r.L_PROBES : r.L_PROBES + m].copy())
+            self.probe_stress.extend(log[:, r.L_PROBES + m : r.L_PROBES + 2 * m].copy())
+        self.finite = bool(log[-1, r.L_FINITE] == 1.0)
+        self.min_separation = float(log[-1, r.L_MIN_SEPARATION])
 
     def arrays(self) -> tuple[dict, dict]:
         """(data, coords) of the time series."""

@@ -79,8 +79,10 @@ def warm_up() -> float:
         "numerics": {"end_time": 2e-9, "damping_ratio": 0.1, "rotation": True},
         "outputs": {"n_probes": 1},
     }
-    sim = Simulation(build_scene(resolve_case(tiny)))
-    sim.run()
+    scene = build_scene(resolve_case(tiny))
+    Simulation(scene).run(compiled_samples=False)  # the samples of a large scene, in Python
+    sim = Simulation(scene)
+    sim.run(compiled_samples=True)  # and a small scene's, inside the compiled loop
     # the energy guard's kernel, which a run this short never reaches (every GUARD_EVERY steps)
     _kernels()[2].energy_error(
         sim.particles,
@@ -284,15 +286,20 @@ class Simulation:
                 sc.contacts,
                 measure,
             )
-            if self.contacts.counts[NEEDED] > 0 or self.contacts.counts[ROOM] > 0:
-                self._grow_pairs()
-            if self.contacts.counts[GUARD_STOP]:
-                self.step = int(self.contacts.counts[N_STEPS])
-                self.time = self.step * sc.dt
-                self.check_validity(float(self.guard[GUARD_ERROR]), self.guard[GUARD_TOLERANCE])
-                raise AssertionError("the energy guard stopped the loop without cause")
+            self.serve_loop()
         self.step += n_steps
         self.time = self.step * sc.dt
+
+    def serve_loop(self) -> None:
+        """What the compiled loop asked for when it returned early: room in the pair buffers
+        (grown here), or a stop on the energy guard (raised here as ModelValidityError)."""
+        if self.contacts.counts[NEEDED] > 0 or self.contacts.counts[ROOM] > 0:
+            self._grow_pairs()
+        if self.contacts.counts[GUARD_STOP]:
+            self.step = int(self.contacts.counts[N_STEPS])
+            self.time = self.step * self.scene.dt
+            self.check_validity(float(self.guard[GUARD_ERROR]), self.guard[GUARD_TOLERANCE])
+            raise AssertionError("the energy guard stopped the loop without cause")
 
     # -- what the state holds ---------------------------------------------------------------
     def kinetic_energy(self) -> float:
@@ -349,7 +356,10 @@ class Simulation:
 
     # -- the run ----------------------------------------------------------------------------
     def run(
-        self, progress: Callable[[float], None] | None = None, energy_tolerance: float | None = None
+        self,
+        progress: Callable[[float], None] | None = None,
+        energy_tolerance: float | None = None,
+        compiled_samples: bool | None = None,
     ) -> dict[str, Any]:
         """Run to the scene's end (its end time, or until its end state settles); returns the
         arrays for the dataset.
@@ -358,6 +368,9 @@ class Simulation:
         are assessed every quarter of the settling window; the end state has settled when it
         is the same (``EndState.same_as``) as one window before. An auto end stops at the
         first such check after the free-surface record is complete, or at the cap.
+
+        ``compiled_samples``: take the samples inside the compiled loop (``Recorder.advance``;
+        the same numbers); None: where the scene is small (``recorder.COMPILED_UP_TO``).
         """
         from .diagnostics import VoidRims, assess, end_state, pullback, spall_plane
         from .recorder import Recorder
@@ -368,6 +381,7 @@ class Simulation:
         tolerance = sc.energy_tolerance if energy_tolerance is None else energy_tolerance
         self.guard[GUARD_TOLERANCE] = tolerance
         recorder = Recorder(self)
+        compiled = recorder.compiled if compiled_samples is None else compiled_samples
         dt = sc.dt
         per_sample = max(1, round(sc.output_interval / dt))
         n_min = math.ceil(sc.end_time / dt - 1e-9)
@@ -388,19 +402,22 @@ class Simulation:
             checks.append((0, assess(self, rims)))
             while self.step < n_max:
                 target = min(
-                    (self.step // per_sample + 1) * per_sample,
                     (self.step // per_check + 1) * per_check,
                     n_max,
                     snapshots.next_step(self.step) or n_max,
                 )
                 t0 = _time.perf_counter()
-                self.advance(target - self.step, target % per_sample == 0 or target == n_max)
+                if compiled:  # the samples up to target (and at it) taken on the way
+                    recorder.advance(self, target, per_sample, n_max, tolerance)
+                else:
+                    target = min(target, (self.step // per_sample + 1) * per_sample)
+                    self.advance(target - self.step, target % per_sample == 0 or target == n_max)
                 loop_time += _time.perf_counter() - t0
                 last = self.step == n_max
                 if snapshots.due(self.step):
                     snapshots.take(self)
                 sampled = self.step % per_sample == 0 or last
-                if sampled:
+                if sampled and not compiled:
                     self._sample(recorder, tolerance)
                 if self.step % per_check == 0 or last:
                     checks.append((self.step, assess(self, rims)))

@@ -1,0 +1,133 @@
+"""Output samples taken inside the compiled loop, for small scenes (``recorder.Recorder``).
+
+``advance_recording`` runs the time loop (``integrate.advance``) up to a step and takes, on the
+way, the output sample of every step that is a multiple of the output interval (and of the last
+step of the run): the same compiled sample (``sample.take``), the same ledger arithmetic as
+``recorder.Recorder.sample`` in the same order (so the same bits), and the same validity checks,
+one row of ``log`` per sample. A small scene samples every few steps, and there the Python work
+of a sample (and of each call into the loop) costs as much as the steps themselves; here it
+costs nothing. Large scenes keep the Python samples, whose cost is small against their steps.
+
+A row of ``log``: at the L_ indices below the step's time, the free-surface velocity, the
+ledger's terms (in the order of ``state.LEDGER``), the energy error, the damage fraction, 1 if
+every position and velocity is finite (else 0) and the smallest centre distance; then per
+probe its mean v_x, then per probe its stress.
+"""
+
+import numba as nb
+
+from .integrate import advance
+from .jit import JIT
+from .sample import (
+    S_BROKEN,
+    S_FINITE,
+    S_FREE_SURFACE,
+    S_KINETIC,
+    S_MIN_SEPARATION,
+    S_STRAIN,
+    SAMPLE_SIZE,
+    take,
+)
+from .state import (
+    ACC_CONTACT,
+    BOOKED_IS_INPUT,
+    BOOKED_PENDING,
+    GUARD_E0,
+    GUARD_SCALE,
+    LEDGER,
+    N_BOOKED,
+    N_STEPS,
+)
+
+# the ledger's sum below takes its "state" terms first, then the booked ones in their order:
+# the order of ``LEDGER``, which ``recorder.energy_error`` follows
+assert [kind for _, kind, _ in LEDGER[:2]] == ["state", "state"]
+assert all(kind != "state" for _, kind, _ in LEDGER[2:])
+
+L_TIME = 0
+L_FREE_SURFACE = 1
+L_LEDGER = 2  # len(LEDGER) columns
+L_ERROR = L_LEDGER + len(LEDGER)
+L_DAMAGE = L_ERROR + 1
+L_FINITE = L_ERROR + 2
+L_MIN_SEPARATION = L_ERROR + 3
+L_PROBES = L_ERROR + 4  # n_probes velocities, then n_probes stresses
+
+#: what ``advance_recording`` returns (with the rows of ``log`` then filled)
+REACHED = 0  # at ``stop``
+SERVE = 1  # the loop returned early: the caller grows the buffers or stops on the guard
+INVALID = 2  # the last row's sample fails a validity check: the caller raises
+
+
+def log_width(n_probes: int) -> int:
+    return L_PROBES + 2 * n_probes
+
+
+@nb.njit(**JIT)
+def advance_recording(stop, per_sample, n_max, tolerance, min_separation, par, s, con, k, bnd,
+                      books, guard, guard_every, rotation, fracture, contacts, target, n_target,
+                      members, member_start, slots, weights, slot_start, rows, row_start, slab,
+                      per_member, out, log, n_log):  # fmt: skip
+    """Steps up to step ``stop``, sampling every step that is a multiple of ``per_sample`` or
+    is ``n_max`` into log[n_log:]; returns (REACHED, SERVE or INVALID, rows of ``log`` filled).
+
+    A step ends a call of ``integrate.advance`` where the Python loop (``Simulation.run``) would
+    end one, and measures for a sample where it would (``Simulation.advance``). A sample is
+    ``recorder.Recorder.sample`` with its checks (``Simulation.check_validity``): INVALID where
+    a position or velocity is not finite, the energy error exceeds ``tolerance`` or two
+    particles are closer than ``min_separation``. The guard's initial total and scale are
+    updated as a Python sample updates them; the first sample of a run is the Python one.
+    ``members`` to ``row_start``, ``slab``, ``target`` and ``out`` as ``sample.take``;
+    ``per_member`` [n_probes] = 1 / (area * members) of each probe.
+    """
+    counts = con.counts
+    acc = books.acc
+    n_probes = member_start.shape[0] - 1
+    steps = counts[N_STEPS]
+    while steps < stop:
+        end = min((steps // per_sample + 1) * per_sample, stop)
+        sampled = end % per_sample == 0 or end == n_max
+        n = end - steps
+        done = advance(n, par, s, con, k, bnd, books, guard, guard_every, rotation, fracture,
+                       contacts, sampled)  # fmt: skip
+        steps = counts[N_STEPS]
+        if done < n:
+            return SERVE, n_log
+        if not sampled:
+            continue
+        take(par, s, con, k, books, rotation, contacts, target, bnd.rear_idx, members,
+             member_start, slots, weights, slot_start, rows, row_start, slab, out)  # fmt: skip
+        row = log[n_log]
+        n_log += 1
+        row[L_TIME] = steps * k.dt
+        row[L_FREE_SURFACE] = out[S_FREE_SURFACE]
+        kinetic = out[S_KINETIC]
+        strain = out[S_STRAIN] + acc[ACC_CONTACT]
+        row[L_LEDGER] = kinetic
+        row[L_LEDGER + 1] = strain
+        total = 0.0
+        total += kinetic
+        total += strain
+        work = 0.0
+        for q in range(N_BOOKED):
+            # the work done so far: booked, less what the next half-kick has yet to do
+            value = acc[q] - acc[BOOKED_PENDING[q]]
+            row[L_LEDGER + 2 + q] = value
+            if BOOKED_IS_INPUT[q]:
+                work += value
+            else:
+                total += value
+        e0 = guard[GUARD_E0]
+        scale = max(guard[GUARD_SCALE], e0 + work, 1e-300)
+        guard[GUARD_SCALE] = scale
+        err = abs(total - e0 - work) / scale
+        row[L_ERROR] = err
+        row[L_DAMAGE] = out[S_BROKEN] / n_target if n_target > 0 else 0.0
+        row[L_FINITE] = out[S_FINITE]
+        row[L_MIN_SEPARATION] = out[S_MIN_SEPARATION]
+        for p in range(n_probes):
+            row[L_PROBES + p] = out[SAMPLE_SIZE + p]
+            row[L_PROBES + n_probes + p] = -out[SAMPLE_SIZE + n_probes + p] * per_member[p]
+        if out[S_FINITE] != 1.0 or err > tolerance or out[S_MIN_SEPARATION] < min_separation:
+            return INVALID, n_log
+    return REACHED, n_log
