@@ -125,9 +125,9 @@ def run_batch_task(batch: list, threads: int, task=None) -> list:
     return [task(case, cid, threads) for case, cid in batch]
 
 
-# a task should hold about this much estimated work (core-seconds) ...
+# a task should hold at most this much estimated work (core-seconds) ...
 BATCH_SECONDS = 1.0
-# ... and at most this many cases, with at least this many tasks per worker (load balance)
+# ... at most this many cases, and at most 1 / (TASKS_PER_WORKER * workers) of the work left
 BATCH_MAX = 64
 TASKS_PER_WORKER = 4
 
@@ -135,20 +135,27 @@ TASKS_PER_WORKER = 4
 def batches(todo: list, costs: dict | None, n_workers: int) -> list[list]:
     """``todo`` cut into consecutive batches of small cases (one case each without costs).
 
-    ``costs``: {case id: estimated core-seconds} (``plan``'s estimate).
+    ``costs``: {case id: estimated core-seconds} (``plan``'s estimate). The batches shrink
+    towards the end (guided self-scheduling): a batch holds at most BATCH_SECONDS, BATCH_MAX
+    cases and 1 / (TASKS_PER_WORKER * n_workers) of the estimated work still to hand out, so
+    the last tasks are single cases and no worker is left alone with a long batch at the end
+    (the estimate is of the earliest end: a case that runs until it settles costs more).
     """
     if not costs:
         return [[c] for c in todo]
-    cap = max(1, min(BATCH_MAX, -(-len(todo) // (TASKS_PER_WORKER * n_workers))))
-    out, current, load = [], [], 0.0
-    for c in todo:
-        cost = costs.get(c.id, BATCH_SECONDS)
-        if current and (len(current) >= cap or load + cost > BATCH_SECONDS):
-            out.append(current)
-            current, load = [], 0.0
-        current.append(c)
-        load += cost
-    if current:
+    cost = [costs.get(c.id, BATCH_SECONDS) for c in todo]
+    left = sum(cost)
+    share = TASKS_PER_WORKER * max(1, n_workers)
+    out, i = [], 0
+    while i < len(todo):
+        budget = min(BATCH_SECONDS, left / share)
+        current, load = [todo[i]], cost[i]
+        i += 1
+        while i < len(todo) and len(current) < BATCH_MAX and load + cost[i] <= budget:
+            current.append(todo[i])
+            load += cost[i]
+            i += 1
+        left -= load
         out.append(current)
     return out
 
