@@ -1375,9 +1375,9 @@ def figure_flyers(runs: Runs, out: Path, plt):
     caption = (
         "Dense alumina struck by flyers of four materials (elastic flyers, their density and c_L "
         "exact). (a) Free-surface velocity at the low impact velocity, dashed: the elastic "
-        "impedance match 2u, drawn over the flyer's pulse 2 L_f / c_L,f from the arrival. (b) The measured plateau "
-        "against the match. (c) The damage each flyer leaves at the higher velocities, labelled "
-        "with the elastic match stress Z_t u."
+        "impedance match 2u, drawn over the flyer's pulse 2 L_f / c_L,f from the arrival. "
+        "(b) The measured plateau against the match. (c) The damage each flyer leaves at the "
+        "higher velocities, labelled with the elastic match stress Z_t u."
     )
     return Drawn("F9", str(path), caption, claims, numbers)
 
