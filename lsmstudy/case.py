@@ -51,6 +51,10 @@ class Param:
     optional: bool = False
     length: bool = False
     times: bool = False  # an int count, or also a list of times (s) > 0
+    #: a key added after results existed, whose default reproduces them exactly: a case's id
+    #: leaves it out while it is at its default (``case_identity``), so cached results are
+    #: still found after an upgrade
+    neutral: bool = False
 
 
 P = Param
@@ -154,6 +158,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
             "preset (aluminium, copper, steel, tungsten, or a ceramic's); the keys below "
             "override it. A flyer of another material is elastic",
             choices=("target", *PRESETS),
+            neutral=True,
         ),
         "density": P(
             None,
@@ -163,9 +168,17 @@ SCHEMA: dict[str, dict[str, Param]] = {
             low=0,
             low_open=True,
             optional=True,
+            neutral=True,
         ),
         "youngs_modulus": P(
-            None, "float", "Pa", "flyer Young's modulus", low=0, low_open=True, optional=True
+            None,
+            "float",
+            "Pa",
+            "flyer Young's modulus",
+            low=0,
+            low_open=True,
+            optional=True,
+            neutral=True,
         ),
         "poisson_ratio": P(
             None,
@@ -178,6 +191,7 @@ SCHEMA: dict[str, dict[str, Param]] = {
             low_open=True,
             high_open=True,
             optional=True,
+            neutral=True,
         ),
     },
     "voids": {
@@ -467,6 +481,23 @@ def resolve_case(case: Mapping[str, Any]) -> dict[str, Any]:
 
 
 FLYER_KEYS = ("density", "youngs_modulus", "poisson_ratio")
+
+
+def case_identity(resolved: dict[str, Any]) -> dict[str, Any]:
+    """What a case's id hashes: the resolved case without the ``neutral`` keys that are at
+    their default (keys added later whose default is what ran before they existed)."""
+    out = {}
+    for section, value in resolved.items():
+        params = SCHEMA.get(section)
+        if params is None or not isinstance(value, dict):
+            out[section] = value
+            continue
+        out[section] = {
+            k: v
+            for k, v in value.items()
+            if not (k in params and params[k].neutral and v == params[k].default)
+        }
+    return out
 
 
 def foreign_flyer(case: dict[str, Any]) -> bool:

@@ -165,6 +165,18 @@ def _load(study_file: Path, check: bool = True):
     return study, sizes
 
 
+def _flyer_notes(study) -> None:
+    """One line per distinct flyer of another material: what the lattice made of it."""
+    from .scene import flyer_note
+
+    seen = set()
+    for c in study.cases:
+        note = flyer_note(c.case)
+        if note and note not in seen:
+            seen.add(note)
+            typer.echo(f"note: {note}", err=True)
+
+
 def _sizes(study) -> dict:
     """{case id: scene.describe(case)}, described once per swept point: the seeds of a point
     share the lattice and the clock, and their voids differ only by chance, so each point's
@@ -220,6 +232,7 @@ def plan_command(
     from .study import plural
 
     study, sizes = _load(study_file)
+    _flyer_notes(study)
     keys = study.swept_keys
     states = case_states(study)
     head = ["case", *keys, "particles", "steps", "est. core-s", "state"]
@@ -287,6 +300,7 @@ def run_command(
     from .study import plural
 
     study, sizes = _load(study_file)
+    _flyer_notes(study)
     costs = {cid: sz["n_sites"] * sz["n_steps"] / PLAN_RATE for cid, sz in sizes.items()}
     state, rec = ownership(study)
     if state == "foreign" and not replace:

@@ -163,14 +163,16 @@ def base_level(lever: str, base: dict, spr=None) -> float:
 
 def record_time(case: dict) -> tuple[float, float]:
     """(the free-surface record's time, the transit L / c_L) of a resolved case, in s."""
-    from .scene import geometry
+    from .scene import build_flyer, geometry
 
-    _, spr, n_rows, _, n_flyer = geometry(case)
+    mat, spr, n_rows, n_cols, n_flyer = geometry(case)
     from .lattice import ROW_SPACING
 
     h = ROW_SPACING * spr.d
     length, flyer = (n_rows - 1) * h, n_flyer * h
-    rec = (length + 4 * flyer) / spr.c_l if flyer else 2 * length / spr.c_l
+    other = build_flyer(case, mat, n_flyer, n_cols)  # a flyer of another material: its c_L
+    c_f = spr.c_l if other is None else other.springs.c_l
+    rec = length / spr.c_l + 4 * flyer / c_f if flyer else 2 * length / spr.c_l
     return rec, length / spr.c_l
 
 
@@ -431,7 +433,8 @@ def measure(ds) -> dict:
     length = float(ds["sample_length"])
     transit = length / c_l
     flyer = float(ds["flyer_thickness"])
-    rec_time = (length + 4 * flyer) / c_l if flyer > 0 else 2 * transit
+    c_f = float(ds.attrs.get("used.drive.longitudinal_wave_speed", c_l))  # another material's
+    rec_time = transit + 4 * flyer / c_f if flyer > 0 else 2 * transit
     # the record's measures over the record's own time (arrival, plateau and release), so that
     # a longer run's later reverberations do not move its peak
     in_record = t <= rec_time * (1 + 1e-9)

@@ -133,15 +133,18 @@ def hinge_fit(t: np.ndarray, u: np.ndarray) -> tuple[float, float, float, int]:
     return best[1], best[2], best[3], best[4]
 
 
-def precursor_level(t: np.ndarray, u: np.ndarray, velocity: float, duration: float) -> dict:
+def precursor_level(
+    t: np.ndarray, u: np.ndarray, velocity: float, duration: float, full: float | None = None
+) -> dict:
     """The elastic precursor's free-surface velocity in a record ``u(t)`` (m/s).
 
     The first wave is the record over ``duration`` (the pulse, 2 L_f / c_L) from its arrival
     (the first sample at 5 % of its peak U there). Its rise runs to 95 % of U. Where a two-
     segment fit of the rise bends to less than half its first slope, the rise holds two waves
     and the precursor is the level at the bend; otherwise the first wave is one front and the
-    precursor is U. ``elastic``: the level is 80 % of the impact velocity or more, the full
-    free-surface velocity of an elastic symmetric impact (no elastic limit was reached)."""
+    precursor is U. ``elastic``: the level is 80 % of ``full`` or more, the free-surface
+    velocity of an elastic impact (default: the impact velocity, a symmetric impact's), so no
+    elastic limit was reached."""
     t = np.asarray(t, float)
     u = np.asarray(u, float)
     out = {"level": math.nan, "arrival": math.nan, "two_wave": False, "elastic": False}
@@ -159,7 +162,7 @@ def precursor_level(t: np.ndarray, u: np.ndarray, velocity: float, duration: flo
             level, out["two_wave"] = bend, True
     out["level"] = float(level)
     out["arrival"] = crossing(t, u, 0.5 * level)
-    out["elastic"] = bool(level >= 0.8 * velocity)
+    out["elastic"] = bool(level >= 0.8 * (velocity if full is None else full))
     return out
 
 
@@ -168,9 +171,10 @@ def precursor(ds) -> dict:
     U_e = L / arrival, HEL = rho_0 U_e level / 2 (Pa; NaN for an elastic record)."""
     v = float(ds.attrs["case.drive.velocity"])
     length = float(ds.sample_length)
-    c_l = float(ds.longitudinal_wave_speed)
-    duration = 2 * float(ds.flyer_thickness) / c_l
-    out = precursor_level(ds.time.values, ds.free_surface_velocity.values, v, duration)
+    match = impedance_match(ds)  # the flyer's pulse and elastic free-surface velocity
+    out = precursor_level(
+        ds.time.values, ds.free_surface_velocity.values, v, match["pulse"], match["predicted"]
+    )
     out["speed"] = length / out["arrival"] if out["arrival"] > 0 else math.nan
     out["hel"] = math.nan
     if not np.isfinite(out["level"]):

@@ -32,7 +32,10 @@ class TimeStepError(CaseError):
 
 
 def interface_stiffness(k_a: float, k_b: float) -> float:
-    """Series stiffness of two half-springs (2 k_a and 2 k_b): 2 k_a k_b / (k_a + k_b)."""
+    """Series stiffness of two half-springs (2 k_a and 2 k_b): 2 k_a k_b / (k_a + k_b); k_a
+    itself, exactly, for equal springs (the formula can round it by an ulp)."""
+    if k_a == k_b:
+        return k_a
     return 2.0 * k_a * k_b / (k_a + k_b)
 
 
@@ -90,6 +93,34 @@ def flyer_material(case: dict, target: Material) -> Material:
         base["name"] = f"{base['name']} (modified: {', '.join(sorted(given))})"
     base.update(given)
     return Material(**base)
+
+
+def flyer_note(case: dict) -> str | None:
+    """What a flyer of another material is in the lattice, in a sentence for the user (None:
+    the flyer is the target's own): what is exact, what was given up, that it is elastic."""
+    if not foreign_flyer(case):
+        return None
+    mat = resolve_material(
+        {k: v for k, v in case["material"].items() if v is not None and k != "plane"}
+    )
+    fmat = flyer_material(case, mat)
+    plane = case["material"]["plane"]
+    spr, clamped = matched_springs(fmat, case["sample"]["particle_diameter"], plane)
+    text = f"flyer {fmat.name}: density {fmat.density:g} kg/m3 and c_L {spr.c_l:.0f} m/s exact" + (
+        " (plane stress: the thin plate's c_L, sqrt(E / (rho (1 - nu^2))), as for the target)"
+        if plane == "stress"
+        else ""
+    )
+    if clamped:
+        nu = fmat.poisson_ratio
+        nu_eff = nu / (1 - nu) if plane == "strain" else nu
+        c_s = math.sqrt(fmat.youngs_modulus / (2 * (1 + nu) * fmat.density))
+        text += (
+            f"; its Poisson's ratio {nu:g} (nu' = {nu_eff:.3f}) is beyond the lattice's nu' <= "
+            f"1/3, so its shear stiffness is given up (k_s = 0: c_S {spr.c_s:.0f} m/s against "
+            f"{c_s:.0f})"
+        )
+    return text + "; elastic (its bonds do not break). Recorded as used.drive.*"
 
 
 @dataclass(frozen=True)
@@ -213,6 +244,7 @@ class Scene:
             "springs.shear_stiffness": self.springs.k_s,
             "springs.mass": self.springs.mass,
             **({} if self.flyer is None else self.flyer.used(self.material, self.springs)),
+            **({} if self.flyer is None else {"drive.damping_coefficient": self.flyer_gamma}),
         }
 
 

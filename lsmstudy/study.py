@@ -30,7 +30,16 @@ from typing import Any
 import numpy as np
 
 from . import MODEL_VERSION
-from .case import SCHEMA, TOP_LEVEL, CaseError, check_value, nearest, param, resolve_case
+from .case import (
+    SCHEMA,
+    TOP_LEVEL,
+    CaseError,
+    case_identity,
+    check_value,
+    nearest,
+    param,
+    resolve_case,
+)
 
 STUDY_KEYS = {"name": "study name (default: the file's stem)", "output": "results folder"}
 # the paper's four parameters get short names in the combined dataset
@@ -105,8 +114,9 @@ class Study:
 
 
 def case_id(resolved: dict) -> str:
-    """A hash of the full resolved parameters and the model version (12 hex digits)."""
-    blob = json.dumps({"model": MODEL_VERSION, "case": resolved}, sort_keys=True)
+    """A hash of the full resolved parameters and the model version (12 hex digits); keys
+    added later are left out while at their default (``case.case_identity``)."""
+    blob = json.dumps({"model": MODEL_VERSION, "case": case_identity(resolved)}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 

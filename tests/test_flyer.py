@@ -202,16 +202,21 @@ def test_a_flyer_target_contact_has_the_two_half_springs_in_series():
 
 
 def test_an_elastic_flyer_does_not_break_where_the_target_does():
-    ds = lsmstudy.simulate(
-        {
-            **impact("tungsten", velocity=1000.0, criterion="griffith"),
-            "sample": {"length": 0.3e-3, "width": 0.05e-3, "particle_diameter": D},
-            "numerics": {"end_time": 60e-9},
-        }
-    )
-    assert float(ds.damage_fraction.values[-1]) > 0.05  # the target cracks
-    scene = build_scene(resolve_case(impact("tungsten", velocity=1000.0, criterion="griffith")))
-    assert np.all(np.isinf(scene.bond_energy_limit.reshape(3, -1)[:, : scene.flyer_end]))
+    case = {
+        **impact("tungsten", velocity=1000.0, criterion="griffith"),
+        "sample": {"length": 0.3e-3, "width": 0.05e-3, "particle_diameter": D},
+        "numerics": {"end_time": 60e-9},
+    }
+    sim = Simulation(build_scene(resolve_case(case)))
+    sim.run()
+    n, fe = sim.vx.size, sim.scene.flyer_end
+    state = sim.slots.state.reshape(3, n)
+    exists = sim.scene.lattice.bond_exists.reshape(3, n)
+    target = exists[:, fe:] & (sim.scene.lattice.row[fe:] < sim.scene.n_target_rows - 1)
+    assert np.count_nonzero(state[:, fe:][target] != 1) > 0.05 * np.count_nonzero(target)
+    # every bond inside the flyer is intact at the end (the slots into the target never were)
+    inside = exists[:, :fe] & (sim.scene.lattice.row[:fe] < -1)
+    assert inside.any() and np.all(state[:, :fe][inside] == 1)
 
 
 def test_refusals_name_the_key():
@@ -238,6 +243,9 @@ def test_the_time_step_limit_covers_the_flyer_lattice_and_the_interface():
         bulk = max_time_step_factor(b4c, rotation) * ALUMINA.c_l / b4c.c_l
         assert c == pytest.approx(bulk, rel=1e-12)
     # (the scene below has rotation off: y-uniform and elastic)
+    assert build_scene(resolve_case(impact("boron_carbide"))).flyer.material.name == (
+        "boron_carbide"
+    )
     case = resolve_case(impact("boron_carbide"))
     case["numerics"]["time_step_factor"] = 0.7
     with pytest.raises(TimeStepError, match=rf"above the stability limit {c:.4f} of the flyer"):
@@ -247,17 +255,19 @@ def test_the_time_step_limit_covers_the_flyer_lattice_and_the_interface():
     assert thermal_growth(1.03 * c) > 1e3
 
 
-def thermal_growth(factor: float) -> float:
-    case = resolve_case(
-        {
-            **impact("boron_carbide"),
-            # 12 columns: the zone corner, where the fastest mode is, is on the grid (3 | 12)
-            "sample": {"length": 0.15e-3, "width": 0.12e-3, "particle_diameter": D},
-            "drive": {"velocity": V, "thickness": 0.15e-3, "material": "boron_carbide"},
-        }
-    )
+def thermal_growth(factor: float, case=None) -> float:
+    """Energy growth of a thermalised scene at dt = factor d / c_L (default: a boron-carbide
+    flyer on alumina)."""
+    if case is None:
+        case = resolve_case(
+            {
+                **impact("boron_carbide"),
+                # 12 columns: the zone corner, where the fastest mode is, is on the grid (3 | 12)
+                "sample": {"length": 0.15e-3, "width": 0.12e-3, "particle_diameter": D},
+                "drive": {"velocity": V, "thickness": 0.15e-3, "material": "boron_carbide"},
+            }
+        )
     scene = build_scene(case)
-    assert scene.flyer.material.name == "boron_carbide"
     scene = dataclasses.replace(scene, dt=factor * D / scene.springs.c_l)  # bypass the guard
     sim = Simulation(scene)
     rng = np.random.default_rng(3)
@@ -271,3 +281,93 @@ def thermal_growth(factor: float) -> float:
         energy.append(sim.kinetic_energy() + sim.strain_energy())
     late = max(energy[20:])
     return late / max(energy[:20]) if np.isfinite(late) else np.inf
+
+
+def test_the_interface_adds_no_faster_mode_and_the_strip_would_see_one():
+    # the series half-springs keep every flyer-target strip within the bulk lattices' limits,
+    # for every preset flyer and for extreme custom ones (100x stiffer and denser, nu = 0)
+    custom = [(100.0, 100.0, 0.22), (100.0, 100.0, 0.0), (30.0, 30.0, -0.5), (3.0, 1.0, 0.22)]
+    flyers = [matched_springs(PRESETS[m], D)[0] for m in PRESETS] + [
+        matched_springs(
+            dataclasses.replace(
+                PRESETS["alumina"], youngs_modulus=370e9 * e, density=3900 * r, poisson_ratio=nu
+            ),
+            D,
+        )[0]
+        for e, r, nu in custom
+    ]
+    for fs in flyers:
+        for rotation in (True, False):
+            _, which = flyer_time_step_factor(
+                ALUMINA, fs, interface_stiffness(fs.k_n, ALUMINA.k_n), rotation
+            )
+            assert which != "interface"
+    # a contact stiffer than the series rule (k_f + k_t on a flyer 100 times stiffer and
+    # denser than the target) makes a fast interface mode, and the strip finds it: the strip
+    # is what would catch an interface the bulk limits miss
+    heavy = matched_springs(
+        dataclasses.replace(PRESETS["alumina"], youngs_modulus=370e11, density=3900.0 * 100), D
+    )[0]
+    for rotation in (True, False):
+        c, which = flyer_time_step_factor(ALUMINA, heavy, heavy.k_n + ALUMINA.k_n, rotation)
+        assert which == "interface" and c < 0.3
+
+
+def test_a_case_id_leaves_out_the_new_drive_keys_at_their_defaults():
+    import hashlib
+    import json
+
+    from lsmstudy.study import MODEL_VERSION, case_id
+
+    resolved = resolve_case(impact())
+    before = json.loads(json.dumps(resolved))
+    for k in ("material", "density", "youngs_modulus", "poisson_ratio"):
+        del before["drive"][k]  # the case as it was resolved before these keys existed
+    blob = json.dumps({"model": MODEL_VERSION, "case": before}, sort_keys=True)
+    assert case_id(resolved) == hashlib.sha256(blob.encode()).hexdigest()[:12]
+    # a flyer of another material is another case
+    assert case_id(resolve_case(impact("steel"))) != case_id(resolved)
+    assert case_id(resolve_case(impact(None, density=8000.0))) != case_id(resolved)
+
+
+def test_the_same_constants_through_the_flyer_branches_give_the_same_run():
+    # drive.material = "alumina" takes every per-row and per-pair branch with constants equal
+    # to the target's: a porous, rotating, damped run is the same to the bit as the default
+    # (where the default's flyer breaks none of its bonds)
+    def case(material):
+        c = impact(material, criterion="griffith")
+        c["drive"]["velocity"] = 150.0  # the default's flyer breaks none of its bonds
+        c["sample"] = {"length": 0.3e-3, "width": 0.1e-3, "particle_diameter": D}
+        c["voids"] = {"porosity": 0.1, "diameter": 30e-6}
+        c["numerics"] = {"damping_ratio": 0.1, "end_time": 80e-9}
+        return c
+
+    own, other = lsmstudy.simulate(case(None)), lsmstudy.simulate(case("alumina"))
+    assert float(own.damage_fraction.values[-1]) > 0
+    # the kinetic energy is summed in two parts (the flyer's particles apart) and may differ in
+    # the last bit, with what is computed from it; the trajectory itself may not
+    rounded = {"kinetic_energy", "energy_error", "max_energy_error"}
+    for name in own.data_vars:
+        if name in ("wall_time", "loop_time", "compile_time", "particle_steps_per_second"):
+            continue
+        a, b = own[name].values, other[name].values
+        if name in rounded:
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15, err_msg=name)
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_a_damped_rotating_clamped_flyer_closes_the_ledger():
+    c = impact("steel", velocity=600.0, criterion="griffith")
+    c["sample"] = {"length": 0.3e-3, "width": 0.1e-3, "particle_diameter": D}
+    c["voids"] = {"porosity": 0.1, "diameter": 30e-6}
+    c["numerics"] = {"damping_ratio": 0.1, "end_time": 100e-9}
+    ds = lsmstudy.simulate(c)
+    a = ds.attrs
+    assert a["used.numerics.rotation"] == "true" and a["used.drive.shear_stiffness_given_up"]
+    fs = matched_springs(PRESETS["steel"], D)[0]
+    assert a["used.drive.damping_coefficient"] == pytest.approx(
+        2 * 0.1 * math.sqrt(fs.k_n * fs.mass / 2), rel=1e-12
+    )
+    assert float(ds.damping_energy.values[-1]) > 0 and float(ds.damage_fraction.values[-1]) > 0
+    assert float(ds.max_energy_error) < 2e-3
