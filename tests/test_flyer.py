@@ -137,6 +137,14 @@ def test_the_free_surface_plateau_is_the_elastic_impedance_match(runs, name):
     assert abs(transit - 2 * float(ds.flyer_thickness) / float(ds.longitudinal_wave_speed)) > (
         0.2 * transit
     )
+    # inside the target, behind the front: the particle velocity u and the stress Z_t u
+    depth = float(ds.probe.values[0])
+    c_t = float(ds.longitudinal_wave_speed)
+    inside = (t > depth / c_t + 0.25 * transit) & (t < depth / c_t + 0.85 * transit)
+    pv = ds.probe_velocity.isel(probe=0).values
+    ps = ds.probe_stress.isel(probe=0).values
+    assert np.median(pv[inside]) == pytest.approx(u, rel=0.02)
+    assert np.median(ps[inside]) == pytest.approx(z_t * u, rel=0.02)
 
 
 def test_the_ledger_closes_with_two_masses(runs):
