@@ -128,6 +128,12 @@ def case_command(
     output = output or case_file.parent / "results" / f"{case_file.stem}.nc"
     bar = _progress_printer()
     try:
+        from .case import resolve_case
+        from .scene import flyer_note
+
+        note = flyer_note(resolve_case(case))
+        if note:
+            typer.echo(f"note: {note}", err=True)
         ds = simulate(case, threads=threads or None, progress=bar)
     except CaseError as exc:
         _fail(f"{case_file}: {exc}")

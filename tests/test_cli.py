@@ -93,3 +93,31 @@ def test_case_command_writes_beside_the_case_file_by_default(tmp_path):
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "results" / "tiny.nc").exists()
     assert not (elsewhere / "results").exists()
+
+
+def test_a_flyer_of_another_material_is_said_and_recorded(tmp_path):
+    case = tmp_path / "steel.toml"
+    case.write_text(TINY.replace('kind = "flyer"', 'kind = "flyer"\nmaterial = "steel"'))
+    out = run("case", str(case), "-o", str(tmp_path / "steel.nc"))
+    assert out.returncode == 0, out.stderr
+    assert "note: flyer steel: density 7900 kg/m3 and c_L 5658 m/s exact" in out.stderr
+    assert "shear stiffness is given up" in out.stderr
+    ds = open_dataset(tmp_path / "steel.nc")
+    assert ds.attrs["used.drive.material"] == "steel"
+    assert ds.attrs["used.drive.shear_stiffness_given_up"] == "true"
+    # a study says it once per flyer, in plan (and run)
+    study = tmp_path / "flyers.toml"
+    study.write_text(
+        '[study]\nname = "flyers"\n' + TINY + '[sweep]\n"drive.material" = ["steel", "target"]\n'
+    )
+    out = run("plan", str(study))
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.count("note: flyer") == 1 and "steel" in out.stdout
+    # a metal target and a piston with a material are refused with the key
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY + '[material]\npreset = "copper"\n')
+    out = run("case", str(bad))
+    assert out.returncode == 2 and "material.preset: 'copper' is a metal" in out.stderr
+    bad.write_text(TINY.replace('kind = "flyer"', 'kind = "piston"\nmaterial = "steel"'))
+    out = run("case", str(bad))
+    assert out.returncode == 2 and "drive.material: a piston has no material" in out.stderr

@@ -379,3 +379,32 @@ def test_a_damped_rotating_clamped_flyer_closes_the_ledger():
     )
     assert float(ds.damping_energy.values[-1]) > 0 and float(ds.damage_fraction.values[-1]) > 0
     assert float(ds.max_energy_error) < 2e-3
+
+
+def test_each_contact_and_the_guard_use_the_constants_of_their_particles():
+    from lsmstudy.kernels.contacts import flyer_pairs, friction_cap, pair_springs
+    from lsmstudy.kernels.integrate import state_energy
+
+    sim = Simulation(build_scene(resolve_case(impact("tungsten", criterion="griffith"))))
+    k = sim.constants
+    fe = k.flyer_end
+    fl = flyer_pairs(k)
+    cap_t = friction_cap(k.mass, k.dt)
+    # target-target, flyer-flyer, flyer-target (either order)
+    assert pair_springs(fe, fe + 1, k.k_n, cap_t, fl) == (k.k_n, cap_t)
+    assert pair_springs(0, 1, k.k_n, cap_t, fl) == (k.flyer_k_n, friction_cap(k.flyer_mass, k.dt))
+    light = friction_cap(min(k.mass, k.flyer_mass), k.dt)
+    assert pair_springs(fe - 1, fe, k.k_n, cap_t, fl) == (k.interface_k_n, light)
+    assert pair_springs(fe, fe - 1, k.k_n, cap_t, fl) == (k.interface_k_n, light)
+    assert light == cap_t  # tungsten is the heavier: the target's particle sets the cap
+    # the energy guard's pass: each particle's mass and each slot's springs
+    rng = np.random.default_rng(5)
+    n = sim.vx.size
+    sim.vx[:] = rng.standard_normal(n)
+    sim.x[:] += 1e-8 * rng.standard_normal(n)
+    expected = sim.kinetic_energy() + sim.strain_energy() - sim.books.acc[ACC_CONTACT]
+    got = state_energy(sim.particles, sim.slots, k, sim.scene.rotation)
+    assert got == pytest.approx(expected, rel=1e-12)
+    # and the flyer's strain is there with its own springs: with the target's it would differ
+    wrong = k._replace(flyer_k_n=k.k_n, flyer_k_s=k.k_s)
+    assert abs(state_energy(sim.particles, sim.slots, wrong, True) - got) > 1e-3 * got
