@@ -383,7 +383,9 @@ def measured_case_task(case: dict, cid: str, threads: int):
     kind, payload = run_case_task(case, cid, threads)
     if kind == "ok":
         peak = _status_kib("VmHWM") if before >= 0 else -1
-        payload["attrs"]["peak_memory"] = int(1024 * (peak - before)) if peak >= 0 else -1
+        # a case that fits in what its worker already holds grows nothing; the kernel updates
+        # the high-water mark lazily, so that reads a page or so below the start: 0, not < 0
+        payload["attrs"]["peak_memory"] = int(1024 * max(peak - before, 0)) if peak >= 0 else -1
     return kind, payload
 
 
@@ -630,7 +632,8 @@ def build_table(plan: Plan, measures: dict | None = None):
                 cost[:, 2],
                 {
                     "units": "byte",
-                    "long_name": "peak resident memory of the case over its worker's",
+                    "long_name": "peak resident memory the case added over its worker's (0: it "
+                    "fit in what the worker held; -1: not measured)",
                 },
             ),
             "observed_order": (

@@ -273,7 +273,9 @@ def test_the_converge_command_runs_reports_and_resumes(tmp_path):
 
     table = open_dataset(report / "converge.nc")
     assert set(table["status"].values) == {"ok"}
-    assert np.all(table["peak_memory"].values > 0)  # measured on the worker
+    # measured on the worker (-1: not measured); a case that fits in what its worker already
+    # holds grows it by nothing
+    assert np.all(table["peak_memory"].values >= 0) and np.any(table["peak_memory"].values > 0)
     assert table["seed_standard_error"].sizes["n_seeds"] == 2  # 2 and 3 seeds
     md = (report / "converge.md").read_text()
     assert "particles_per_void (strength)" in md and "standard error" in md
