@@ -400,8 +400,12 @@ def _seed_legend(ax, seeds: list, kind: str, extra=()) -> None:
     for label, style in extra:
         handles.append(Line2D([], [], color="grey", ls=style, lw=0.9, label=label))
     if handles:
-        leg = ax.legend(handles=handles, fontsize=7, loc="lower right", title="key",
-                        title_fontsize=7, framealpha=0.8)  # fmt: skip
+        # an artist of its own, not ax.legend: that would replace the legend already on these
+        # axes (the colours'), which a one-panel figure draws on the same axes
+        from matplotlib.legend import Legend
+
+        leg = Legend(ax, handles, [h.get_label() for h in handles], fontsize=7,
+                     loc="lower right", title="key", title_fontsize=7, framealpha=0.8)  # fmt: skip
         ax.add_artist(leg)
 
 

@@ -311,3 +311,29 @@ def test_version_short_help_and_examples_in_every_help():
         out = lsm(command, "-h")
         assert out.returncode == 0 and "Usage" in out.stdout, command
         assert "Example" in out.stdout and f"lsmstudy {command} " in out.stdout, command
+
+
+def test_the_seed_key_keeps_the_colours_legend_on_the_same_axes():
+    # a one-panel figure draws the colours' legend and the seeds' key on the same axes;
+    # ax.legend replaces a legend, so the colours' one was lost (the demo's plots had no
+    # porosity legend)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.legend import Legend
+
+    from lsmstudy import report
+
+    fig, ax = plt.subplots()
+    for p in (0.0, 0.2):
+        ax.plot([0, 1], [p, p], label=f"porosity {p:g}")
+    ax.legend(title="porosity")
+    report._seed_legend(ax, [0, 1], "marker")
+    fig.canvas.draw()
+    legends = [c for c in ax.get_children() if isinstance(c, Legend)]
+    titles = sorted(leg.get_title().get_text() for leg in legends)
+    assert titles == ["key", "porosity"]
+    texts = [t.get_text() for leg in legends for t in leg.get_texts()]
+    assert {"porosity 0", "porosity 0.2", "seed 0", "seed 1"} <= set(texts)
+    plt.close(fig)
