@@ -149,3 +149,31 @@ def custom_simulation(
         **overrides,
     )
     return Simulation(scene)
+
+
+#: a porous case crushed by its flyer (91 % of bonds broken): the pair buffers grow inside the
+#: loop, friction and rotation act, three probes (tests/test_parallel.py, test_compiled_samples)
+CRUSHED = {
+    "sample": {"length": 0.4e-3, "width": 0.12e-3, "particle_diameter": 10e-6},
+    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 700.0},
+    "voids": {"porosity": 0.15, "diameter": 30e-6},
+    "material": {"friction_coefficient": 0.3},
+    "numerics": {"end_time": 60e-9, "rotation": True},
+    "outputs": {"n_probes": 3},
+    "seed": 3,
+}
+
+
+def energy_growth(sim, checks: int, every: int = 50) -> float:
+    """How much the energy of an edited (thermalised) state grows: ``checks`` times ``every``
+    steps from its forces, the largest total of the second half over the first's (inf once it
+    is not finite). Near a stability limit Verlet's energy swings widely but stays bounded;
+    beyond it, it grows."""
+    sim.recompute_forces()
+    energy = []
+    for _ in range(checks):
+        sim.advance(every)
+        energy.append(sim.kinetic_energy() + sim.strain_energy())
+    half = checks // 2
+    late = max(energy[half:])
+    return late / max(energy[:half]) if np.isfinite(late) else np.inf

@@ -4,7 +4,7 @@ and fail a case where the Python samples fail it, with the same message at the s
 
 import numpy as np
 import pytest
-from helpers import TIMING
+from helpers import CRUSHED, TIMING
 
 import lsmstudy
 from lsmstudy import recorder
@@ -23,15 +23,7 @@ CASES = {
     # the tiny cases of benchmarks/study.py --many: auto end (settled), contacts, fracture
     "tiny porous flyer": TINY,
     # crushed: most bonds break, the pair buffers grow inside the loop; three probes
-    "crushed, friction, rotation": {
-        "sample": {"length": 0.4e-3, "width": 0.12e-3, "particle_diameter": 10e-6},
-        "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 700.0},
-        "voids": {"porosity": 0.15, "diameter": 30e-6},
-        "material": {"friction_coefficient": 0.3},
-        "numerics": {"end_time": 60e-9, "rotation": True},
-        "outputs": {"n_probes": 3},
-        "seed": 3,
-    },
+    "crushed, friction, rotation": CRUSHED,
     # a piston, no fracture nor rotation, dashpots, an absorbing rear, no probes, an odd
     # interval (the end is no sample step), and snapshots (the loop stops on their steps)
     "piston, damping, no probes, snapshots": {

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import ALUMINA_SPRINGS, TIMING, D, custom_simulation
+from helpers import ALUMINA_SPRINGS, TIMING, D, custom_simulation, energy_growth
 
 import lsmstudy
 from lsmstudy.case import CaseError, resolve_case
@@ -200,14 +200,7 @@ def thermal_energy_growth(factor, damping_ratio=0.0):
         dt=factor * c_max * D / ALUMINA_SPRINGS.c_l,
     )
     sim.om[:] = rng.standard_normal(lat.n_particles) * 2.0 / D
-    sim.recompute_forces()
-    energy = []
-    for _ in range(60):
-        sim.advance(50)
-        energy.append(sim.kinetic_energy() + sim.strain_energy())
-    # near the limit Verlet's energy swings widely but stays bounded; beyond it, it grows
-    late = max(energy[30:])
-    return late / max(energy[:30]) if np.isfinite(late) else np.inf
+    return energy_growth(sim, 60)
 
 
 def test_the_stability_limit_is_where_verlet_stops_being_stable():

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import D
+from helpers import D, energy_growth
 
 import lsmstudy
 from lsmstudy.case import CaseError, resolve_case
@@ -282,13 +282,7 @@ def thermal_growth(factor: float, case=None) -> float:
     n = sim.vx.size
     sim.vx[:] = 1e-3 * rng.standard_normal(n)
     sim.vy[:] = 1e-3 * rng.standard_normal(n)
-    sim.recompute_forces()
-    energy = []
-    for _ in range(40):
-        sim.advance(50)
-        energy.append(sim.kinetic_energy() + sim.strain_energy())
-    late = max(energy[20:])
-    return late / max(energy[:20]) if np.isfinite(late) else np.inf
+    return energy_growth(sim, 40)
 
 
 def test_the_interface_adds_no_faster_mode_and_the_strip_would_see_one():

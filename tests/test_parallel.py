@@ -6,23 +6,13 @@ import copy
 import numba
 import numpy as np
 import pytest
-from helpers import TIMING
+from helpers import CRUSHED, TIMING
 
 import lsmstudy
 from lsmstudy.case import resolve_case
 from lsmstudy.kernels.state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS
 from lsmstudy.scene import build_scene
 from lsmstudy.simulation import Simulation
-
-CRUSHED = {
-    "sample": {"length": 0.4e-3, "width": 0.12e-3, "particle_diameter": 10e-6},
-    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 700.0},
-    "voids": {"porosity": 0.15, "diameter": 30e-6},
-    "material": {"friction_coefficient": 0.3},
-    "numerics": {"end_time": 60e-9, "rotation": True},
-    "outputs": {"n_probes": 3},
-    "seed": 3,
-}
 
 
 @pytest.fixture(scope="module")
