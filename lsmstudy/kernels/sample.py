@@ -1,11 +1,11 @@
 """One output sample in compiled passes: energies, damage, the free surface, the probes and the
 validity guard's numbers (MODEL.md section 8), for ``recorder.Recorder``.
 
-The bonds' strain energy is summed along lattice rows like the force kernel (``bonds``): a
-row's slots of one direction in a loop the compiler vectorises (the asin series), then a scalar
-pass for the few slots outside the series, with the exact path. Sums are made chunk by chunk of
-rows (the force kernel's chunks) and added in chunk order, and the contacts' per strip in strip
-order, so a sample is the same to the bit on any number of threads.
+The bonds' strain energy and shortest bond are what the force pass measures (``bonds``, with
+``energy``): the step before a sample asks it to; where it did not, the sample runs that pass
+itself on scratch forces and books (the state is left as it was). Sums are made chunk by chunk
+of rows (the force kernel's chunks) and added in chunk order, and the contacts' per strip in
+strip order, so a sample is the same to the bit on any number of threads.
 
 ``take(...)`` fills ``out`` (float64, ``SAMPLE_SIZE + 2 * n_probes``) with, at the indices below:
 kinetic energy (translation and rotation), the bonds' strain energy, the broken target bonds,
@@ -19,19 +19,10 @@ import math
 import numba as nb
 import numpy as np
 
-from .bonds import (
-    SERIES_LIMIT,
-    SLOT_COS,
-    SLOT_SIN,
-    _slot_columns,
-    asin_series,
-    slot_geometry,
-    slot_springs,
-    wrap_angle,
-)
+from .bonds import accumulate_bond_forces, slot_geometry, slot_springs
 from .contacts import flyer_pairs, min_image, pair_springs
 from .jit import JIT
-from .state import MEASURED, N_MAIN, N_PAIRS, N_STEPS, N_STRIPS
+from .state import MEASURED, N_MAIN, N_PAIRS, N_STEPS, N_STRIPS, Books, Particles
 
 S_KINETIC = 0
 S_STRAIN = 1
@@ -40,89 +31,6 @@ S_MIN_SEPARATION = 3
 S_FINITE = 4
 S_FREE_SURFACE = 5
 SAMPLE_SIZE = 6
-
-
-@nb.njit(inline="always", **JIT)
-def _pair_energy(rx, ry, thsum, c0, s0, st, k_n, k_s, l0, rotation):
-    """(strain energy, squared length or inf, needs the exact path) of one slot, series path;
-    st is 1 for an intact bond and 0 otherwise (see ``bonds._pair``)."""
-    l2 = rx * rx + ry * ry + 1e-300
-    l = math.sqrt(l2)
-    s = (c0 * ry - s0 * rx) / l
-    a = 2.0 * asin_series(s)
-    if rotation:
-        a = wrap_angle(a - thsum)
-    ds = 0.5 * l0 * a
-    dn = l - l0
-    u = (0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds) * st
-    bad = ((c0 * rx + s0 * ry <= 0.0) | (abs(s) > SERIES_LIMIT)) & (st > 0.0)
-    return u, l2 if st > 0.0 else np.inf, bad
-
-
-@nb.njit(**JIT)
-def _energy_run(k, lo, hi, i0, j0, shift, n, x, y, th, state, k_n, k_s, l0, rotation, gu, gl,
-                gb):  # fmt: skip
-    c0 = SLOT_COS[k]
-    s0 = SLOT_SIN[k]
-    sb = k * n + i0
-    n_flag = 0
-    for c in range(lo, hi):
-        u = np.uint64(c)
-        i = np.uint64(i0 + c)
-        j = np.uint64(j0 + c)
-        b = np.uint64(sb + c)
-        st = 1.0 if state[b] == 1 else 0.0
-        thsum = th[i] + th[j] if rotation else 0.0
-        e, l2, bad = _pair_energy(
-            x[j] - x[i], y[j] + shift - y[i], thsum, c0, s0, st, k_n, k_s, l0, rotation
-        )
-        gu[u] = e
-        gl[u] = l2
-        gb[u] = bad
-        n_flag += bad
-    return n_flag
-
-
-@nb.njit(**JIT)
-def _energy_chunk(ch, s, x, y, th, k_t, k_st, flyer_end, k_nf, k_sf, l0, width, rotation):
-    """(strain energy, smallest squared bond length) of the intact bonds of one chunk of rows
-    (the springs of a flyer of another material on its rows: particles below flyer_end)."""
-    row_start, n_rows, C, chunk_rows = s.row_start, s.n_rows, s.n_cols, s.chunk_rows
-    bond_j, bond_image, state = s.bond_j, s.bond_image, s.state
-    n = x.shape[0]
-    gu = np.empty(C)
-    gl = np.empty(C)
-    gb = np.zeros(C, np.bool_)
-    total = 0.0
-    m2 = np.inf
-    for r in range(chunk_rows[ch], chunk_rows[ch + 1]):
-        odd = ((row_start + r) & 1) == 1
-        base = r * C
-        k_n = k_nf if base < flyer_end else k_t
-        k_s = k_sf if base < flyer_end else k_st
-        for k in range(3 if r + 1 < n_rows else 1):
-            lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
-            jrow = base if k == 0 else base + C
-            n_flag = _energy_run(
-                k, lo, hi, base, jrow + off, 0.0, n, x, y, th, state, k_n, k_s, l0, rotation,
-                gu, gl, gb,
-            )  # fmt: skip
-            if edge >= 0:
-                n_flag += _energy_run(
-                    k, edge, edge + 1, base, jrow + eoff, img * width, n, x, y, th, state, k_n,
-                    k_s, l0, rotation, gu, gl, gb,
-                )  # fmt: skip
-            if n_flag > 0:
-                for c in range(C):
-                    if gb[c]:
-                        _, _, _, dn, ds = slot_geometry(
-                            k * n + base + c, n, bond_j, bond_image, x, y, th, width, l0, rotation
-                        )
-                        gu[c] = 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
-            for c in range(C):
-                total += gu[c]
-                m2 = min(m2, gl[c])
-    return total, m2
 
 
 @nb.njit(**JIT)
@@ -157,25 +65,19 @@ def _kinetic_chunk(lo, hi, vx, vy, om, mass, inertia, rotation):
 
 
 @nb.njit(parallel=True, **JIT)
-def _chunks(par, s, k, target, parts, rotation, measured):
+def _chunks(par, s, k, target, parts, rotation):
     for ch in nb.prange(s.chunk_rows.shape[0] - 1):
         if rotation:
-            _one_chunk(ch, par, s, k, target, parts, True, measured)
+            _one_chunk(ch, par, s, k, target, parts, True)
         else:
-            _one_chunk(ch, par, s, k, target, parts, False, measured)
+            _one_chunk(ch, par, s, k, target, parts, False)
 
 
 @nb.njit(**JIT)
-def _one_chunk(ch, par, s, k, target, parts, rotation, measured):
-    """parts[ch] = (kinetic, broken target bonds, all finite[, strain, min squared bond length
-    where not ``measured`` by the last force pass])."""
+def _one_chunk(ch, par, s, k, target, parts, rotation):
+    """parts[ch] = (kinetic, broken target bonds, all finite)."""
     lo, hi = s.chunk_rows[ch] * s.n_cols, s.chunk_rows[ch + 1] * s.n_cols
-    x, y, th, vx, vy = par.x, par.y, par.theta, par.vx, par.vy
-    if not measured:
-        parts[ch, 3], parts[ch, 4] = _energy_chunk(
-            ch, s, x, y, th, k.k_n, k.k_s, k.flyer_end, k.flyer_k_n, k.flyer_k_s, k.l0, k.width,
-            rotation,
-        )  # fmt: skip
+    x, y, vx, vy = par.x, par.y, par.vx, par.vy
     # a flyer of another material: its particles [0, flyer_end) with its mass
     fe = min(max(k.flyer_end, lo), hi)
     parts[ch, 0] = _kinetic_chunk(fe, hi, vx, vy, par.omega, k.mass, k.inertia, rotation)
@@ -199,18 +101,41 @@ def _one_chunk(ch, par, s, k, target, parts, rotation, measured):
 
 
 @nb.njit(**JIT)
+def _measure(par, s, k, books, rotation):
+    """Per chunk (strain energy, smallest squared bond length) of the present state: the force
+    pass with ``energy``, into scratch forces and books, so that nothing of the state or of
+    ``books`` changes (no fracture: a sample breaks nothing)."""
+    n = par.x.shape[0]
+    scratch = Particles(
+        par.x, par.y, par.theta, par.vx, par.vy, par.omega, np.zeros(n), np.zeros(n),
+        np.zeros(n), par.inv_mass,
+    )  # fmt: skip
+    sums = np.zeros_like(books.chunk_sums)
+    measured = Books(
+        books.acc.copy(),
+        np.zeros_like(books.chunk_fracture),
+        np.zeros_like(books.chunk_breaks),
+        sums,
+        np.zeros_like(books.row_virial),
+    )
+    accumulate_bond_forces(s, scratch, k, measured, rotation, False, True)
+    return sums
+
+
+@nb.njit(**JIT)
 def chunk_sums(par, s, con, k, books, target, rotation):
     """(kinetic, strain, broken target bonds, min squared bond length, all finite) over the
     lattice, summed in chunk order; the strain and bond length from the last force pass where
-    it measured them (counts[MEASURED] is this step), else computed here."""
+    it measured them (counts[MEASURED] is this step), else from such a pass run here."""
     n_chunks = s.chunk_rows.shape[0] - 1
-    measured = con.counts[MEASURED] == con.counts[N_STEPS]
     parts = np.zeros((n_chunks, 5))
-    _chunks(par, s, k, target, parts, rotation, measured)
-    if measured:
-        for ch in range(n_chunks):
-            parts[ch, 3] = books.chunk_sums[ch, 0]
-            parts[ch, 4] = books.chunk_sums[ch, 1]
+    _chunks(par, s, k, target, parts, rotation)
+    sums = books.chunk_sums
+    if con.counts[MEASURED] != con.counts[N_STEPS]:
+        sums = _measure(par, s, k, books, rotation)
+    for ch in range(n_chunks):
+        parts[ch, 3] = sums[ch, 0]
+        parts[ch, 4] = sums[ch, 1]
     out = np.zeros(5)
     out[3] = np.inf
     out[4] = 1.0
