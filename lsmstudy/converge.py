@@ -163,7 +163,7 @@ def base_level(lever: str, base: dict, spr=None) -> float:
 
 def record_time(case: dict) -> tuple[float, float]:
     """(the free-surface record's time, the transit L / c_L) of a resolved case, in s."""
-    from .scene import build_flyer, geometry
+    from .scene import build_flyer, geometry, record_duration
 
     mat, spr, n_rows, n_cols, n_flyer = geometry(case)
     from .lattice import ROW_SPACING
@@ -171,9 +171,8 @@ def record_time(case: dict) -> tuple[float, float]:
     h = ROW_SPACING * spr.d
     length, flyer = (n_rows - 1) * h, n_flyer * h
     other = build_flyer(case, mat, n_flyer, n_cols)  # a flyer of another material: its c_L
-    c_f = spr.c_l if other is None else other.springs.c_l
-    rec = length / spr.c_l + 4 * flyer / c_f if flyer else 2 * length / spr.c_l
-    return rec, length / spr.c_l
+    c_f = None if other is None else other.springs.c_l
+    return record_duration(length, flyer, spr.c_l, c_f), length / spr.c_l
 
 
 def apply_level(case: dict, lever: str, value: float, base: dict) -> None:
@@ -435,8 +434,10 @@ def measure(ds) -> dict:
     length = float(ds["sample_length"])
     transit = length / c_l
     flyer = float(ds["flyer_thickness"])
-    c_f = float(ds.attrs.get("used.drive.longitudinal_wave_speed", c_l))  # another material's
-    rec_time = transit + 4 * flyer / c_f if flyer > 0 else 2 * transit
+    from .scene import record_duration
+
+    c_f = ds.attrs.get("used.drive.longitudinal_wave_speed")  # a flyer of another material's
+    rec_time = record_duration(length, flyer, c_l, None if c_f is None else float(c_f))
     # the record's measures over the record's own time (arrival, plateau and release), so that
     # a longer run's later reverberations do not move its peak
     in_record = t <= rec_time * (1 + 1e-9)

@@ -18,6 +18,7 @@ from .materials import (
     PRESETS,
     Material,
     Springs,
+    effective_constants,
     lattice_poisson_ratio,
     matched_springs,
     resolve_material,
@@ -98,22 +99,18 @@ def flyer_material(case: dict, target: Material) -> Material:
 def flyer_note(case: dict) -> str | None:
     """What a flyer of another material is in the lattice, in a sentence for the user (None:
     the flyer is the target's own): what is exact, what was given up, that it is elastic."""
-    if not foreign_flyer(case):
+    flyer = build_flyer(case, target_material(case), 0, 0)
+    if flyer is None:
         return None
-    mat = resolve_material(
-        {k: v for k, v in case["material"].items() if v is not None and k != "plane"}
-    )
-    fmat = flyer_material(case, mat)
-    plane = case["material"]["plane"]
-    spr, clamped = matched_springs(fmat, case["sample"]["particle_diameter"], plane)
+    fmat, spr, plane = flyer.material, flyer.springs, flyer.plane
     text = f"flyer {fmat.name}: density {fmat.density:g} kg/m3 and c_L {spr.c_l:.0f} m/s exact" + (
         " (plane stress: the thin plate's c_L, sqrt(E / (rho (1 - nu^2))), as for the target)"
         if plane == "stress"
         else ""
     )
-    if clamped:
+    if flyer.clamped:
         nu = fmat.poisson_ratio
-        nu_eff = nu / (1 - nu) if plane == "strain" else nu
+        _, nu_eff = effective_constants(fmat, plane)
         c_s = math.sqrt(fmat.youngs_modulus / (2 * (1 + nu) * fmat.density))
         text += (
             f"; its Poisson's ratio {nu:g} (nu' = {nu_eff:.3f}) is beyond the lattice's nu' <= "
@@ -256,11 +253,16 @@ def _is_uniform_in_y(case: dict) -> bool:
     )
 
 
-def geometry(case: dict):
-    """(material, springs, target rows, columns, flyer rows) of a resolved case."""
-    mat = resolve_material(
+def target_material(case: dict) -> Material:
+    """The target's material of a resolved case: its preset with the keys given over it."""
+    return resolve_material(
         {k: v for k, v in case["material"].items() if v is not None and k != "plane"}
     )
+
+
+def geometry(case: dict):
+    """(material, springs, target rows, columns, flyer rows) of a resolved case."""
+    mat = target_material(case)
     spr = springs(mat, case["sample"]["particle_diameter"], case["material"]["plane"])
     h = ROW_SPACING * spr.d
     s, drv = case["sample"], case["drive"]
@@ -336,6 +338,20 @@ def switches(case: dict) -> tuple[bool, bool]:
     return bool(rotation), bool(contacts)
 
 
+def record_duration(
+    length: float, flyer_length: float, c_l: float, c_flyer: float | None = None
+) -> float:
+    """The free-surface record's time (s): a flyer's arrival L / c_L, its plateau 2 L_f / c_L,f
+    and as long again for the release; a piston's arrival and as long again. ``c_flyer``: a flyer
+    of another material's c_L (None: the target's; the expression is then the one results were
+    made with, to the bit)."""
+    if not flyer_length:
+        return 2 * length / c_l
+    if c_flyer is None:
+        return (length + 4 * flyer_length) / c_l
+    return length / c_l + 4 * flyer_length / c_flyer
+
+
 @dataclass(frozen=True)
 class Clock:
     """The run's times (s): the time step, its stability limit as a factor, the earliest and
@@ -390,12 +406,7 @@ def clock(
             f"ratio {num['damping_ratio']:g}). Use time_step_factor <= {c_max:.4f}.",
         )
     dt = c * spr.d / spr.c_l
-    if not flyer_length:
-        record = 2 * length / spr.c_l
-    elif flyer is None:
-        record = (length + 4 * flyer_length) / spr.c_l
-    else:
-        record = length / spr.c_l + 4 * flyer_length / flyer.c_l
+    record = record_duration(length, flyer_length, spr.c_l, None if flyer is None else flyer.c_l)
     window = 2 * length / spr.c_l
     auto_end = num["end_time"] == AUTO
     if auto_end:
