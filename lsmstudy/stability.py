@@ -112,8 +112,12 @@ def max_time_step_factor(
     if damping_ratio == 0.0:
         return undamped
     kt, ct = _dynamical_matrices(springs, rotation, 48)
-    gamma = _gamma(springs, damping_ratio)
-    to_dt = springs.d / springs.c_l
+    return _damped_limit(kt, ct, _gamma(springs, damping_ratio), springs.d / springs.c_l, undamped)
+
+
+def _damped_limit(kt, ct, gamma: float, to_dt: float, undamped: float) -> float:
+    """The factor C (dt = C to_dt) at which the damped update's spectral radius first exceeds
+    1, by bisection below the undamped limit to 1e-6 relative."""
     lo, hi = 0.0, undamped
     while hi - lo > 1e-6 * undamped:
         mid = 0.5 * (lo + hi)
@@ -206,15 +210,7 @@ def flyer_time_step_factor(
     w2 = np.linalg.eigvalsh(kt)
     c_s = 2.0 / (math.sqrt(float(w2.max())) * to_dt)
     if damping_ratio > 0.0:
-        ct = ct * damping_ratio
-        lo, hi = 0.0, c_s
-        while hi - lo > 1e-6 * c_s:
-            mid = 0.5 * (lo + hi)
-            if _radius(kt, ct, mid * to_dt, 1.0) <= 1.0 + 1e-6:
-                lo = mid
-            else:
-                hi = mid
-        c_s = lo
+        c_s = _damped_limit(kt, ct * damping_ratio, 1.0, to_dt, c_s)
     limits = {"target": c_t, "flyer": c_f, "interface": c_s}
     which = min(limits, key=lambda k: (limits[k], k != "target"))  # a tie: the target's
     return limits[which], which
