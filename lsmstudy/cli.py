@@ -172,14 +172,24 @@ def _load(study_file: Path, check: bool = True):
 
 
 def _flyer_notes(study) -> None:
-    """One line per distinct flyer of another material: what the lattice made of it."""
+    """One line per distinct flyer of another material: what the lattice made of it (each
+    distinct drive and material built once: a study may hold many thousand cases)."""
+    import json
+
     from .scene import flyer_note
 
-    seen = set()
+    seen, said = set(), set()
     for c in study.cases:
+        key = json.dumps(
+            [c.case["drive"], c.case["material"], c.case["sample"]["particle_diameter"]],
+            sort_keys=True,
+        )
+        if key in seen:
+            continue
+        seen.add(key)
         note = flyer_note(c.case)
-        if note and note not in seen:
-            seen.add(note)
+        if note and note not in said:
+            said.add(note)
             typer.echo(f"note: {note}", err=True)
 
 
