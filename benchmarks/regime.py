@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import os
 import statistics
 import time
 
@@ -35,6 +36,9 @@ from lsmstudy.model.case import resolve_case
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run.simulate import warm_up
 from lsmstudy.run.simulation import Simulation
+
+# the thread count asked for, held (run.threads.Governor would move it on a loaded machine)
+os.environ.setdefault("LSMSTUDY_GOVERNOR", "0")
 
 
 def case(criterion: str = "griffith", end_time: float = 400e-9, interval=None) -> dict:

@@ -168,7 +168,8 @@ def test_head_on_contact_exchanges_velocities_and_keeps_energy():
         np.testing.assert_allclose(vx, [-500.0, 500.0], rtol=1e-3)
 
 
-def test_same_case_twice_is_bit_for_bit_identical_on_any_thread_count():
+def test_same_case_twice_is_bit_for_bit_identical_on_any_thread_count(monkeypatch):
+    monkeypatch.setenv("LSMSTUDY_GOVERNOR", "0")  # hold 2 threads (run.threads.Governor)
     case = elastic_flyer()
     case["material"]["friction_coefficient"] = 0.3
     case["numerics"] = {"end_time": 5e-8, "rotation": True}

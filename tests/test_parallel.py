@@ -110,7 +110,8 @@ def test_measuring_for_a_sample_leaves_the_trajectory_unchanged(crushed):
     np.testing.assert_array_equal(a.acc, b.acc)
 
 
-def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
+def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads(monkeypatch):
+    monkeypatch.setenv("LSMSTUDY_GOVERNOR", "0")  # hold 2 threads (run.threads.Governor)
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.fail("this test needs numba to have at least 2 threads")
     a = lsmstudy.simulate(CRUSHED, threads=1)
@@ -122,7 +123,8 @@ def test_a_crushed_porous_run_is_bit_for_bit_identical_on_one_and_two_threads():
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
 
 
-def test_a_damped_crushed_run_is_bit_for_bit_identical_on_one_and_two_threads():
+def test_a_damped_crushed_run_is_bit_for_bit_identical_on_one_and_two_threads(monkeypatch):
+    monkeypatch.setenv("LSMSTUDY_GOVERNOR", "0")  # hold 2 threads (run.threads.Governor)
     # the bond dashpots act in the parallel bond pass and their work is booked per chunk in
     # the kick (issue 18): the same bits on any number of threads
     if numba.config.NUMBA_NUM_THREADS < 2:

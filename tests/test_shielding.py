@@ -135,7 +135,8 @@ def test_the_damage_map_agrees_with_the_profile(runs):
     assert int(ds.n_voids) == ds.void_area_ratio.size == ds.void_state.size
 
 
-def test_a_porous_fracturing_run_is_bit_for_bit_reproducible_on_any_thread_count():
+def test_a_porous_fracturing_run_is_bit_for_bit_reproducible_on_any_thread_count(monkeypatch):
+    monkeypatch.setenv("LSMSTUDY_GOVERNOR", "0")  # hold 2 threads (run.threads.Governor)
     case = plate_impact(0.2, 5)
     case["numerics"] = {"end_time": 4e-8}
     a = lsmstudy.simulate(case, threads=1)

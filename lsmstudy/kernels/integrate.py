@@ -483,7 +483,10 @@ def recompute_forces(particles, slots, pairs, consts, boundary, books, rotation,
     # the dashpots' new forces go to books.slot_damping; what they will dissipate is booked by
     # the next bond pass, and nothing here (what the ledger reports does not move): the old
     # forces' next half-kick is not to come
-    accumulate_bond_forces(slots, particles, consts, scratch, rotation, False, True)
+    # bool(): a literal flag would compile a second copy of the four bond passes (numba
+    # specialises a call on Literal[bool]); advance passes run-time flags, of type bool
+    no, yes = bool(False), bool(True)  # noqa: UP018
+    accumulate_bond_forces(slots, particles, consts, scratch, rotation, no, yes)
     pairs.counts[MEASURED] = pairs.counts[N_STEPS]
     acc[ACC_CONTACT] = 0.0
     if contacts and pairs.counts[N_PAIRS] > 0:

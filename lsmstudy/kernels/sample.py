@@ -130,7 +130,10 @@ def _measure(particles, slots, consts, books, rotation):
         books.slot_damping.copy(),  # the dashpots' g: the pass writes it
         np.zeros_like(books.chunk_damping),
     )
-    accumulate_bond_forces(slots, scratch, consts, measured, rotation, False, True)
+    # bool(): a literal flag would compile a second copy of the four bond passes (numba
+    # specialises a call on Literal[bool]); advance passes run-time flags, of type bool
+    no, yes = bool(False), bool(True)  # noqa: UP018
+    accumulate_bond_forces(slots, scratch, consts, measured, rotation, no, yes)
     return sums
 
 

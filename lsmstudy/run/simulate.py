@@ -87,6 +87,7 @@ def run_case(
         "end_reason": notes["end_reason"],
         "spall": notes["spall"],
         "output_interval": scene.output_interval,
+        "threads": notes["threads"],  # the steps' mean numba threads (run.threads.Governor)
         "status": "ok",
         **{f"used.{key}": value for key, value in used.items()},
     }

@@ -13,6 +13,7 @@ import time as _time
 from collections.abc import Callable
 from typing import Any
 
+import numba
 import numpy as np
 
 from lsmstudy.kernels.state import (
@@ -33,7 +34,7 @@ from lsmstudy.kernels.state import (
 from lsmstudy.model.scene import Scene
 from lsmstudy.run.settling import damage_rate, settled
 from lsmstudy.run.state import allocate
-from lsmstudy.run.threads import compile_time, numba_threads
+from lsmstudy.run.threads import Governor, compile_time, numba_threads
 from lsmstudy.run.validity import check_validity
 
 # steps between the energy checks inside the compiled loop. An energy pass costs about three
@@ -289,6 +290,7 @@ class Simulation:
         loop_time = 0.0
         end_reason = "end_time"
         with numba_threads(self.threads):
+            governor = Governor(numba.get_num_threads())
             self.recompute_forces()
             self._sample(recorder, tolerance)  # sets the guard's initial total and scale
             self.guard_every = GUARD_EVERY
@@ -299,13 +301,19 @@ class Simulation:
                     n_max,
                     snapshots.next_step(self.step) or n_max,
                 )
+                target = governor.plan(self.step, target)
+                if governor.active:
+                    numba.set_num_threads(governor.count())
+                step0 = self.step
                 t0 = _time.perf_counter()
                 if compiled:  # the samples up to target (and at it) taken on the way
                     recorder.advance(self, target, per_sample, n_max, tolerance)
                 else:
                     target = min(target, (self.step // per_sample + 1) * per_sample)
                     self.advance(target - self.step, target % per_sample == 0 or target == n_max)
-                loop_time += _time.perf_counter() - t0
+                seconds = _time.perf_counter() - t0
+                loop_time += seconds
+                governor.record(step0, self.step, seconds)
                 last = self.step == n_max
                 if snapshots.due(self.step):
                     snapshots.take(self)
@@ -370,7 +378,12 @@ class Simulation:
                 "final_damage_rate": rate,
             }
         )
-        notes = {"end_reason": end_reason, "spall": spall_note, "end_time": self.time}
+        notes = {
+            "end_reason": end_reason,
+            "spall": spall_note,
+            "end_time": self.time,
+            "threads": governor.mean_threads(),
+        }
         return {"data": data, "coords": coords, "notes": notes}
 
     def _sample(self, recorder, tolerance: float) -> None:
