@@ -138,3 +138,40 @@ def test_a_consistency_error_names_the_case_it_occurs_in():
     with pytest.raises(StudyError, match=r"voids.diameter: .*do not fit.*in the case "
                        r"voids.porosity = 0.05"):  # fmt: skip
         study(text)
+
+
+def test_each_case_resolved_from_the_base_equals_resolve_case_of_the_whole_case():
+    # load_study checks only the swept keys again (spec._resolve_swept): the same dicts
+    import copy
+
+    from lsmstudy.model.case import resolve_case
+
+    text = EXAMPLE.split("[sweep]")[0] + (
+        "[outputs]\nsnapshots = [1e-8, 2e-8]\n"
+        "[sweep]\n"
+        '"drive.velocity" = [300, 500.0]\n'  # an int, normalised to a float
+        '"numerics.end_time" = ["auto", 1e-7]\n'
+        '"outputs.n_probes" = [3, 5.0]\n'  # a whole float, normalised to an int
+        "seed = [0, 7]\n"
+        '[[sweep.zip]]\n"voids.porosity" = [0.0, 0.1]\n'
+        '"voids.diameter" = [30e-6, 50e-6]\n'
+    )
+    s = study(text)
+    assert len(s.cases) == 2 * 2 * 2 * 2 * 2
+    for c in s.cases:
+        whole = copy.deepcopy(s.base)
+        for k, v in c.swept.items():
+            section, _, name = k.partition(".")
+            if name:
+                whole.setdefault(section, {})[name] = v
+            else:
+                whole[k] = v
+        want = resolve_case(whole)
+        assert c.case == want
+        assert list(c.case) == list(want)  # the same order, section by section
+        assert all(list(c.case[k]) == list(want[k]) for k in want if isinstance(want[k], dict))
+        assert type(c.case["drive"]["velocity"]) is float
+        assert type(c.case["outputs"]["n_probes"]) is int
+    # no list shared between two cases or with the base
+    a, b = s.cases[0].case["outputs"]["snapshots"], s.cases[1].case["outputs"]["snapshots"]
+    assert a == b and a is not b

@@ -41,6 +41,7 @@ from lsmstudy.model.case import (
     param,
     resolve_case,
 )
+from lsmstudy.model.case import _check_consistency as check_consistency
 
 STUDY_KEYS = {"name": "study name (default: the file's stem)", "output": "results folder"}
 # the paper's four parameters get short names in the combined dataset
@@ -224,6 +225,34 @@ def parse_sweep(path, sweep: Any, max_cases: int = 100_000) -> list:
     return factors
 
 
+def _resolve_swept(base: dict, swept: dict) -> dict | None:
+    """``resolve_case`` of the base case with the swept values set, from the base's resolved
+    case: each key is checked on its own (``check_value``), so only the swept keys are checked
+    again, then the case as a whole (``check_consistency``). The same dict as
+    ``resolve_case`` (tests/test_study.py); planning 10,000 cases no longer checks every key
+    of every case. None where a swept key is not a plain key (the full path then runs)."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
+    for key, value in swept.items():
+        try:
+            p = param(key)
+        except CaseError:
+            return None
+        if "." in key:
+            section, name = key.split(".", 1)
+            if not isinstance(out.get(section), dict):
+                return None
+            out[section] = dict(out[section])
+            out[section][name] = check_value(key, p, copy.deepcopy(value))
+        else:
+            out[key] = check_value(key, p, copy.deepcopy(value))
+    for value in out.values():  # no list or table shared between two cases
+        if isinstance(value, dict):
+            for k in [k for k, v in value.items() if isinstance(v, list | dict)]:
+                value[k] = copy.deepcopy(value[k])
+    check_consistency(out)
+    return out
+
+
 def _set(case: dict, key: str, value: Any) -> None:
     if "." in key:
         section, name = key.split(".", 1)
@@ -269,7 +298,11 @@ def _check_materials(path, cases) -> None:
     seen = set()
     for c in cases:
         mat = c.case["material"]
-        key = json.dumps(mat, sort_keys=True)
+        try:
+            key = tuple(sorted(mat.items()))
+            hash(key)
+        except TypeError:  # a list among the values
+            key = json.dumps(mat, sort_keys=True)
         if key in seen:
             continue
         seen.add(key)
@@ -372,21 +405,25 @@ def load_study(path: str | Path, text: str | None = None, max_cases: int = MAX_C
             "(--max-cases raises it)",
         )
     study = Study(path, text, name, output, data, factors)
+    base = None
     try:
-        resolve_case(data)  # the base case itself, for errors that name the file's own key
+        base = resolve_case(data)  # the base case itself, for errors that name its own key
     except CaseError as exc:
         if not any(k == exc.key for k in study.swept_keys):
             raise StudyError(path, exc.key, exc.message + _hint(exc.key)) from None
     ids = {}
     for index, combo in enumerate(itertools.product(*[vals for _, vals in factors])):
-        case = copy.deepcopy(data)
         swept = {}
         for (keys, _), values in zip(factors, combo, strict=True):
             for k, v in zip(keys, values, strict=True):
-                _set(case, k, v)
                 swept[k] = v
         try:
-            resolved = resolve_case(case)
+            resolved = _resolve_swept(base, swept) if base is not None else None
+            if resolved is None:
+                case = copy.deepcopy(data)
+                for k, v in swept.items():
+                    _set(case, k, v)
+                resolved = resolve_case(case)
         except CaseError as exc:
             raise StudyError(path, exc.key, f"{exc.message}{in_case(swept)}") from None
         cid = case_id(resolved)
