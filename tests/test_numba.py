@@ -7,6 +7,7 @@ first imported, so neither can be changed inside this test process.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -118,21 +119,22 @@ CASE_SCRIPT = textwrap.dedent(
     while not go.exists():
         time.sleep(0.01)
     lsmstudy.simulate({case!r}, threads=1).to_netcdf(out)
+    Path(str(out) + ".where").write_text(lsmstudy.__file__)
     """
 ).format(case=TINY_CASE)
 
 
-def start_case(tmp, name, cache_home):
+def start_case(tmp, name, cache_home, root=ROOT):
     env = dict(os.environ)
     env.pop("NUMBA_CACHE_DIR", None)  # lsmstudy's own folder under XDG_CACHE_HOME
     env.pop("NUMBA_DISABLE_JIT", None)
     env["XDG_CACHE_HOME"] = str(cache_home)
     env["LSMSTUDY_NUMBA_CACHE"] = "1"
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(root), env.get("PYTHONPATH")]))
     args = [str(tmp / f"{name}.ready"), str(tmp / "go"), str(tmp / f"{name}.nc")]
     return subprocess.Popen(
         [sys.executable, "-c", CASE_SCRIPT, *args],
-        cwd=ROOT,
+        cwd=root,
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -140,7 +142,7 @@ def start_case(tmp, name, cache_home):
     )
 
 
-def finish(proc, timeout=600):
+def finish(proc, timeout=1200):
     try:
         out, err = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -160,6 +162,9 @@ def physics(path):
 def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from_it(
     tmp_path, monkeypatch
 ):
+    # the third runs from a copy of the package at another path, with fresh file times (a
+    # second clone): the kernels are filed by content (kernels.jit._shared_locator), so it
+    # compiles nothing either
     from lsmstudy.kernels.cache import cache_dir
 
     cache_home = tmp_path / "cache"
@@ -185,10 +190,15 @@ def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from
     index = list(folder.rglob("*.nbi"))
     machine_code = {p: p.stat().st_mtime_ns for p in folder.rglob("*.nbc")}
     assert index and machine_code, sorted(p.name for p in cache_home.rglob("*"))
-    assert list(folder.glob(".warm-*"))  # this checkout's marker
+    assert (folder / ".warm").exists()  # the marker of every checkout of this source
 
-    third = start_case(tmp_path, "c", cache_home)
+    clone = tmp_path / "clone"
+    shutil.copytree(
+        ROOT / "lsmstudy", clone / "lsmstudy", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    third = start_case(tmp_path, "c", cache_home, root=clone)
     finish(third)
+    assert (tmp_path / "c.nc.where").read_text().startswith(str(clone))  # the copy ran
 
     a, b, c = (physics(tmp_path / f"{n}.nc") for n in "abc")
     for name in a.data_vars:

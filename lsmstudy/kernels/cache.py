@@ -1,9 +1,10 @@
-"""Where the numba kernels' on-disk cache lives, found without importing numba.
+"""Where the numba kernels' on-disk cache lives, found without importing numba (the warm
+marker's name imports ``kernels.jit``, and numba with it).
 
 The folder is named by a hash of the kernels' source and the numba version (see
-``lsmstudy.kernels``). A ``.warm-<checkout>`` file in it says that a warm-up compiled every
-kernel of that checkout into it, so that a study's client can skip its own warm-up (1 to 2 s)
-when workers will only load.
+``lsmstudy.kernels``). A ``.warm`` file in it (``.warm-<checkout>`` where numba's own layout
+is in use, see ``_marker``) says that a warm-up compiled every kernel into it, so that a
+study's client can skip its own warm-up (1 to 2 s) when workers will only load.
 """
 
 from __future__ import annotations
@@ -30,9 +31,15 @@ def enabled() -> bool:
 
 
 def _marker() -> str:
-    """The warm marker of this checkout: numba's index keys each kernel by its source file's
-    path, so a second checkout of the same source (a git worktree) compiles again into the
-    same folder, and a marker left by the first must not tell its client to skip compiling."""
+    """The warm marker. With the kernels filed by content (``kernels.jit._shared_locator``),
+    one for every checkout of this source; where numba's own layout is in use (it files each
+    kernel under its source file's path, so a second checkout of the same source compiles
+    again into the same folder), one per checkout, so that a marker left by the first does not
+    tell a second checkout's client to skip compiling."""
+    from lsmstudy.kernels import jit
+
+    if jit.SHARED:
+        return ".warm"
     return ".warm-" + hashlib.sha256(str(KERNELS.resolve()).encode()).hexdigest()[:12]
 
 

@@ -9,7 +9,9 @@ The on-disk cache is on (compiling costs seconds per process) and is kept in a f
 a hash of these kernels' source and the numba version. Numba checks only the timestamp of the
 file that holds a cached function, not of the kernels it calls in other files, so a plain
 ``__pycache__`` cache can serve stale machine code after an edit (seen here: a segfault). A
-content-named folder cannot. ``LSMSTUDY_NUMBA_CACHE=0`` turns the cache off.
+content-named folder cannot. In it, the kernels are filed by content, not by the checkout's
+path (``_shared_locator``), so a machine compiles them once for every checkout of the same
+source. ``LSMSTUDY_NUMBA_CACHE=0`` turns the cache off.
 """
 
 import os
@@ -21,6 +23,57 @@ from lsmstudy.kernels.cache import cache_dir, enabled
 CACHE = enabled()
 if CACHE and not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = str(cache_dir())
+
+
+def _shared_locator():
+    """A numba cache locator that files these kernels by what they are, not where they are.
+
+    Numba's own locator for a user cache folder puts each source file's entries under a hash
+    of the file's absolute folder, so a second checkout of the same source (a fresh clone, a
+    worktree, a CI clone) compiled every kernel again into the same content-named folder. This
+    one files them under ``kernels/`` in the content-named folder (``kernels.cache``), where
+    the folder's name already is the hash of every kernel file and the numba version: a
+    machine compiles one version of the kernels once, whatever the checkout. Numba's index
+    still checks each file's own content hash (its source stamp) and each function's bytecode
+    and closure variables. Only for files of this package, and only while numba's cache folder
+    is that content-named one (a user's NUMBA_CACHE_DIR keeps numba's own layout)."""
+    from pathlib import Path
+
+    from numba.core.caching import UserProvidedCacheLocator
+
+    here = Path(__file__).resolve().parent
+    folder = str(cache_dir())
+
+    class SharedLocator(UserProvidedCacheLocator):
+        @classmethod
+        def get_suitable_cache_subpath(cls, py_file):
+            return "kernels"
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if numba.config.CACHE_DIR != folder:
+                return None
+            if Path(py_file).resolve().parent != here:
+                return None
+            return super().from_function(py_func, py_file)
+
+    return SharedLocator
+
+
+def _install_shared_locator() -> bool:
+    try:
+        from numba.core import caching
+
+        impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # 0.68: CacheImpl
+        locator = _shared_locator()
+        if not any(c.__name__ == locator.__name__ for c in impl._locator_classes):
+            impl._locator_classes.insert(0, locator)
+        return True
+    except (ImportError, AttributeError):  # a numba without these internals: its own layout
+        return False
+
+
+SHARED = CACHE and not os.environ.get("NUMBA_CACHE_DIR") and _install_shared_locator()
 
 JIT = {
     "nogil": True,
