@@ -353,6 +353,17 @@ SCHEMA: dict[str, dict[str, Param]] = {
             low_open=True,
             auto=True,
         ),
+        "strip": P(
+            AUTO,
+            "str",
+            "",
+            "run a scene with nothing random across its width (no voids, grains or Weibull "
+            "disorder) on the narrowest periodic strip of columns that divides the width, and "
+            "report its outputs for the whole width (maps tiled, counts scaled; used.numerics."
+            "strip_width); the same answer to round-off. off: always the whole width",
+            choices=(AUTO, "off"),
+            neutral=True,
+        ),
         "energy_tolerance": P(
             0.01,
             "float",

@@ -30,6 +30,7 @@ from lsmstudy.model.materials import (
     springs,
 )
 from lsmstudy.model.microstructure import Microstructure, build_microstructure, place_voids, streams
+from lsmstudy.model.strip import Strip, plan_strip
 
 
 def flyer_note(case: dict) -> str | None:
@@ -303,6 +304,12 @@ def switches(case: dict) -> tuple[bool, bool]:
     return bool(rotation), bool(contacts)
 
 
+def case_strip(case: dict) -> Strip | None:
+    """The periodic strip a resolved case runs on (``model.strip``); None: its whole width."""
+    _, spr, _, n_cols, _ = geometry(case)
+    return plan_strip(case, n_cols, spr.d)
+
+
 def check_probes(n_probes: int, length: float, d: float) -> None:
     """Refuse probe planes whose 2 d slabs would overlap on the built sample (length m)."""
     if n_probes > 0 and length / (n_probes + 1) < 2 * d:
@@ -336,8 +343,14 @@ def describe(case: dict, check_voids: bool = True) -> dict:
         rng = streams(case["seed"])[0]
         voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, spr.d, rng)
         removed = int(np.count_nonzero(voids.removed))
+    strip = plan_strip(case, n_cols, spr.d)
+    columns = n_cols if strip is None else strip.columns
     return {
         "n_sites": n_sites,
+        # what runs: the strip's sites (model.strip), the same as n_sites without one
+        "run_sites": n_sites // n_cols * columns,
+        "strip_columns": columns,
+        "n_cols": n_cols,
         "n_particles": n_sites - removed,
         "n_steps": math.ceil(times.end_time / times.dt - 1e-9),
         "max_steps": math.ceil(times.max_end_time / times.dt - 1e-9),

@@ -13,7 +13,8 @@ from typing import Any
 
 from lsmstudy import __version__
 from lsmstudy.model.case import resolve_case
-from lsmstudy.model.scene import build_scene
+from lsmstudy.model.scene import build_scene, case_strip
+from lsmstudy.model.strip import check_strip, expand, strip_case
 from lsmstudy.run.threads import _COMPILE_TIME
 
 #: the tiny case that compiles every kernel (rotation, damping, probes and a flyer on), and that
@@ -68,16 +69,29 @@ def run_case(
     """
     t0 = _time.perf_counter()
     resolved = resolve_case(case)
-    scene = build_scene(resolved)
+    strip = case_strip(resolved)
+    scene = build_scene(resolved if strip is None else strip_case(resolved, strip))
     warm_up()
     from lsmstudy.run.simulation import Simulation
 
-    out = Simulation(scene, threads=threads).run(progress=progress)
+    sim = Simulation(scene, threads=threads)
+    out = sim.run(progress=progress)
+    strip_used = {"numerics.strip": "false"}
+    if strip is not None:
+        why = check_strip(sim, strip)
+        if why is None:
+            expand(out, strip, resolved, sim)
+            strip_used = strip.used()
+        else:  # the strip cannot stand for the full width: the run at the full width
+            scene = build_scene(resolved)
+            out = Simulation(scene, threads=threads).run(progress=progress)
+            strip_used = {"numerics.strip": "false", "numerics.strip_note": why}
     out["data"]["wall_time"] = _time.perf_counter() - t0
     out["case"] = resolved
     notes = out.pop("notes")
     used = scene.used()
     used["numerics.end_time"] = notes["end_time"]
+    used.update(strip_used)
     out["attrs"] = {
         "lsmstudy_version": __version__,
         "rotation": "true" if scene.rotation else "false",
