@@ -39,9 +39,28 @@ def expected_steps(size: dict) -> int:
 
 
 def case_cost(size: dict) -> float:
-    """Estimated core-seconds of one case from its description (sites x expected steps /
-    PLAN_RATE)."""
-    return size["n_sites"] * expected_steps(size) / PLAN_RATE
+    """Estimated core-seconds of one case from its description (the sites that run x expected
+    steps / PLAN_RATE): a case on a periodic strip (``model.strip``) runs the strip's sites."""
+    return size.get("run_sites", size["n_sites"]) * expected_steps(size) / PLAN_RATE
+
+
+def strip_lines(sizes: dict) -> list[str]:
+    """What the narrowest periodic strip saves a study, for ``plan`` (no line where no case
+    runs on one). ``sizes``: {case id: ``model.scene.describe``}."""
+    on = [s for s in sizes.values() if s.get("run_sites", s["n_sites"]) < s["n_sites"]]
+    if not on:
+        return []
+    full = sum(s["n_sites"] * expected_steps(s) for s in on) / PLAN_RATE
+    run = sum(s["run_sites"] * expected_steps(s) for s in on) / PLAN_RATE
+    widths = sorted({(s["strip_columns"], s["n_cols"]) for s in on})
+    cols = ", ".join(f"{m} of {n}" for m, n in widths[:3]) + (", ..." if len(widths) > 3 else "")
+    n = len(on)
+    return [
+        f"strip: {n} case{'s' if n != 1 else ''} with nothing random across the width run on a "
+        f"periodic strip ({cols} columns; outputs reported for the whole width, "
+        f'numerics.strip = "off" to run it whole): about {full:.3g} core-s less {run:.3g}, '
+        f"saving {full - run:.3g} core-s ({1 - run / full:.0%} of theirs)"
+    ]
 
 
 # bytes per particle of a running case (benchmarks/README.md, "Memory": 260 measured, 300 the
