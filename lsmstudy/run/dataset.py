@@ -49,7 +49,8 @@ VARIABLES: dict[str, tuple[tuple[str, ...], str, str]] = {
     "particle_steps_per_second": (
         (),
         "s-1",
-        "present particles times steps per second of the time loop",
+        "present particles times steps per second of the time loop (of the lattice that ran: "
+        "a periodic strip's where used.numerics.strip is true)",
     ),
     "time_step": ((), "s", "time step dt"),
     "max_time_step_factor": ((), "1", "largest stable time-step factor of this lattice"),
