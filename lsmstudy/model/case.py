@@ -361,7 +361,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
             "disorder) on the narrowest periodic strip of columns that divides the width, and "
             "report its outputs for the whole width (maps tiled, counts scaled; used.numerics."
             "strip_width); the same answer to round-off. off: always the whole width",
-            choices=(AUTO, "off"),
+            choices=("off",),
+            auto=True,
             neutral=True,
         ),
         "energy_tolerance": P(
