@@ -56,10 +56,11 @@ def strip_lines(sizes: dict) -> list[str]:
     cols = ", ".join(f"{m} of {n}" for m, n in widths[:3]) + (", ..." if len(widths) > 3 else "")
     n = len(on)
     return [
-        f"strip: {n} case{'s' if n != 1 else ''} with nothing random across the width run on a "
-        f"periodic strip ({cols} columns; outputs reported for the whole width, "
-        f'numerics.strip = "off" to run it whole): about {full:.3g} core-s less {run:.3g}, '
-        f"saving {full - run:.3g} core-s ({1 - run / full:.0%} of theirs)"
+        f"strip: {n} case{'s' if n != 1 else ''} with nothing random across the width "
+        f"{'run' if n != 1 else 'runs'} on a periodic strip ({cols} columns; outputs reported "
+        f'for the whole width; numerics.strip = "off" runs the whole width): about '
+        f"{full:.3g} core-s become {run:.3g}, saving {full - run:.3g} core-s "
+        f"({1 - run / full:.0%} of theirs)"
     ]
 
 
