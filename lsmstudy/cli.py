@@ -258,7 +258,7 @@ def plan_command(
     max_core_hours: MaxCoreHours = None,
 ) -> None:
     """List a study's cases, their size and estimated cost, without running anything."""
-    from lsmstudy.study.cost import PLAN_RATE, case_cost, expected_steps
+    from lsmstudy.study.cost import PLAN_RATE, case_cost, expected_steps, strip_lines
     from lsmstudy.study.provenance import case_states
     from lsmstudy.study.spec import plural
 
@@ -294,6 +294,8 @@ def plan_command(
         f"{PLAN_RATE / 1e6:.0f} M particle-steps/s per core, plus about 0.3 s per case, 1 s per "
         "worker and 1 s to start the cluster)"
     )
+    for line in strip_lines(sizes):  # what the narrowest periodic strip saves (model.strip)
+        typer.echo(line)
     typer.echo(f"results go to {study.cases_dir}/ and {study.output / 'study.nc'}")
 
 
