@@ -57,7 +57,9 @@ def cold_run(tree: Path, cache: str, folder: Path, force: bool = False) -> dict:
     cmd = [sys.executable, "-c", "from lsmstudy.cli import app; app()", "run", "quick.toml"]
     cmd += ["--workers", "2"] + (["--force"] if force else [])
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, cwd=folder, env=env, stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        cmd, cwd=folder, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     marks: dict[str, float] = {}
     for line in p.stdout:
         now = time.perf_counter() - t0
