@@ -74,6 +74,8 @@ def circle_sites(xc, yc, diameter, n_rows, n_cols, d):
     r2 = (0.5 * diameter) ** 2
     r_lo = max(0, math.ceil((xc - 0.5 * diameter) / h))
     r_hi = min(n_rows - 1, math.floor((xc + 0.5 * diameter) / h))
+    # a void holds tens of sites: plain Python beats numpy's per-call cost (the same IEEE
+    # operations, in the same order, as the arrays' were)
     rows, cols = [], []
     for r in range(r_lo, r_hi + 1):
         dx2 = (r * h - xc) ** 2
@@ -83,15 +85,13 @@ def circle_sites(xc, yc, diameter, n_rows, n_cols, d):
         shift = 0.5 * (r & 1)
         c_lo = math.ceil((yc - half) / d - shift)
         c_hi = math.floor((yc + half) / d - shift)
-        c = np.arange(c_lo, c_hi + 1)
-        # strict inside: the boundary itself stays
-        dy = (c + shift) * d - yc
-        c = c[dx2 + dy * dy < r2]
-        rows.append(np.full(c.size, r))
-        cols.append(c % n_cols)
-    if not rows:
-        return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    return np.concatenate(rows), np.concatenate(cols)
+        for c in range(c_lo, c_hi + 1):
+            # strict inside: the boundary itself stays
+            dy = (c + shift) * d - yc
+            if dx2 + dy * dy < r2:
+                rows.append(r)
+                cols.append(c % n_cols)
+    return np.array(rows, np.int64), np.array(cols, np.int64)
 
 
 # lognormal sigma: 5 already spreads diameters by e^5 ~ 150 within one sigma
@@ -156,11 +156,16 @@ def place_voids(
         v = len(cx)
         owner[rows, cols] = v
         blocked[rows, cols] = True
-        for r in np.unique(rows):
-            cr = cols[rows == r]
-            for rr, cc in _neighbour_cols(int(r), cr, n_cols):
-                if 0 <= rr < n_rows:
-                    blocked[rr, cc] = True
+        # its sites' six neighbours (rows 1 .. n_rows - 2 hold its sites: the faces are blocked)
+        c0 = cols + (rows & 1)
+        c1 = c0 - 1
+        c0 %= n_cols
+        c1 %= n_cols
+        blocked[rows, (cols - 1) % n_cols] = True
+        blocked[rows, (cols + 1) % n_cols] = True
+        for rr in (rows - 1, rows + 1):
+            blocked[rr, c0] = True
+            blocked[rr, c1] = True
         removed += rows.size
         cx.append(xc)
         cy.append(yc)
@@ -179,31 +184,46 @@ def place_voids(
     )
 
 
+def _neighbours(rows: np.ndarray, cols: np.ndarray, n_cols: int):
+    """The six lattice neighbours of sites (rows, cols), periodic in columns: (rows, cols) of
+    shape [6, n] in the order of ``_neighbour_cols`` (rows outside the grid included)."""
+    odd = (rows & 1).astype(bool)
+    c0 = np.where(odd, cols + 1, cols)
+    c1 = np.where(odd, cols, cols - 1)
+    nr = np.stack([rows, rows, rows - 1, rows - 1, rows + 1, rows + 1])
+    nc = np.stack([cols - 1, cols + 1, c0, c1, c0, c1]) % n_cols
+    return nr, nc
+
+
 def _rims(owner, cx, cy, n_rows, n_cols, d):
-    """Present sites bonded to each void's removed sites, ordered by rest angle."""
+    """Present sites bonded to each void's removed sites, ordered by rest angle (ties: by site).
+
+    The sites of all voids in one pass (each removed site's six neighbours, the present ones
+    kept, unique per void), then each void's sorted by angle around its centre."""
     h = ROW_SPACING * d
     width = n_cols * d
-    rims, starts = [], [0]
-    grid = owner.reshape(n_rows, n_cols)
-    for v in range(cx.size):
-        sites = np.flatnonzero(owner == v)
-        rows, cols = sites // n_cols, sites % n_cols
-        found = set()
-        for r in np.unique(rows):
-            for rr, cc in _neighbour_cols(int(r), cols[rows == r], n_cols):
-                if 0 <= rr < n_rows:
-                    for c in cc[grid[rr, cc] < 0]:
-                        found.add(rr * n_cols + int(c))
-        rim = np.array(sorted(found), np.int64)
+    n_voids = cx.size
+    sites = np.flatnonzero(owner >= 0)
+    nr, nc = _neighbours(sites // n_cols, sites % n_cols, n_cols)
+    void = np.broadcast_to(owner[sites], nr.shape)
+    inside = (nr >= 0) & (nr < n_rows)
+    nb = nr[inside] * n_cols + nc[inside]
+    keep = owner[nb] < 0
+    n_sites = n_rows * n_cols
+    key = np.unique(void[inside][keep].astype(np.int64) * n_sites + nb[keep])
+    found = key % n_sites  # per void, ascending
+    starts = np.zeros(n_voids + 1, np.int64)
+    np.cumsum(np.bincount(key // n_sites, minlength=n_voids), out=starts[1:])
+    rims = []
+    for v in range(n_voids):
+        rim = found[starts[v] : starts[v + 1]]
         rr, cc = rim // n_cols, rim % n_cols
         dx = rr * h - cx[v]
         dy = (cc + 0.5 * (rr & 1)) * d - cy[v]
         dy -= width * np.round(dy / width)
-        rim = rim[np.argsort(np.arctan2(dy, dx), kind="stable")]
-        rims.append(rim)
-        starts.append(starts[-1] + rim.size)
+        rims.append(rim[np.argsort(np.arctan2(dy, dx), kind="stable")])
     rim = np.concatenate(rims) if rims else np.zeros(0, np.int64)
-    return rim, np.array(starts, np.int64)
+    return rim, starts
 
 
 def polygon_areas(x, y, rim, rim_start, width) -> np.ndarray:

@@ -228,7 +228,11 @@ INTACT, CRACKED, COLLAPSED = 0, 1, 2
 
 class VoidRims:
     """What the void classification needs, prepared once per run: per void, its rim particles
-    (lattice indices, in rest-angle order) and the target bonds that touch its rim."""
+    (lattice indices, in rest-angle order) and the target bonds that touch its rim (in slot
+    order).
+
+    Linear in particles, bonds and voids (``rim_bonds``): a particle can lie on two voids' rims
+    (the one particle between them), so a bond can touch two rims."""
 
     def __init__(self, sim):
         sc = sim.scene
@@ -237,22 +241,48 @@ class VoidRims:
         first = -lat.row_start * lat.n_cols
         self.rim = voids.rim + first
         self.rim_start = voids.rim_start
-        n = lat.n_particles
-        i, j = lat.bond_i, lat.bond_j
-        bonds, start = [], [0]
-        on_rim = np.zeros(n, bool)
-        for v in range(voids.n_voids):
-            idx = self.rim[self.rim_start[v] : self.rim_start[v + 1]]
-            on_rim[:] = False
-            on_rim[idx] = True
-            b = np.flatnonzero(sim.target_bond & (on_rim[i] | on_rim[j]))
-            bonds.append(b)
-            start.append(start[-1] + b.size)
-        self.bonds = np.concatenate(bonds) if bonds else np.zeros(0, np.int64)
-        self.bond_start = np.array(start)
+        self.bonds, self.bond_start = rim_bonds(
+            self.rim, self.rim_start, lat.bond_j, sim.target_bond, lat.n_particles
+        )
         self.area0 = polygon_areas(lat.x, lat.y, self.rim, self.rim_start, lat.width)
         self.x0, self.y0 = lat.x, lat.y
         self.width = lat.width
+
+
+def rim_bonds(rim, rim_start, bond_j, target_bond, n_particles):
+    """(bonds, bond_start): per void v, the slots ``b`` with ``target_bond[b]`` whose near end
+    (``b % n``) or far end (``bond_j[b]``) is on v's rim, ascending, in
+    ``bonds[bond_start[v]:bond_start[v + 1]]``.
+
+    One pass: each particle's voids (a CSR of the rims by particle), each target bond with a rim
+    end expanded into a (void, bond) pair per void of each end, and the pairs' unique sorted
+    keys void * n_slots + b grouped by void (n log n in the rims' bonds)."""
+    n = n_particles
+    n_voids = rim_start.size - 1
+    n_slots = bond_j.size
+    rim = np.asarray(rim, np.int64)
+    void_of = np.repeat(np.arange(n_voids, dtype=np.int64), np.diff(rim_start))
+    order = np.argsort(rim, kind="stable")
+    by_particle = void_of[order]  # the voids of particle p: by_particle[pstart[p]:pstart[p+1]]
+    count = np.bincount(rim, minlength=n)
+    pstart = np.zeros(n + 1, np.int64)
+    np.cumsum(count, out=pstart[1:])
+    near = np.tile(np.arange(n, dtype=np.int64), 3)
+    far = np.asarray(bond_j, np.int64)
+    cand = np.flatnonzero(target_bond & ((count[near] > 0) | (count[far] > 0)))
+    keys = []
+    for end in (near[cand], far[cand]):
+        k = count[end]
+        b = np.repeat(cand, k)
+        # the position of each repeat within its particle's voids
+        offset = np.arange(b.size) - np.repeat(np.cumsum(k) - k, k)
+        v = by_particle[np.repeat(pstart[end], k) + offset]
+        keys.append(v * n_slots + b)
+    key = np.unique(np.concatenate(keys))
+    bonds = (key % n_slots).astype(np.int64)
+    start = np.zeros(n_voids + 1, np.int64)
+    np.cumsum(np.bincount(key // n_slots, minlength=n_voids), out=start[1:])
+    return bonds, start
 
 
 def void_states(sim, rims: VoidRims, piece_size: np.ndarray, collapse_ratio: float):

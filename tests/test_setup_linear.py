@@ -1,0 +1,94 @@
+"""The set-up made linear in the scene (issue 22, item 4) gives what the quadratic one gave:
+the voids, their rims and rim bonds, against the references in
+setup_reference.py (the algorithms as they were)."""
+
+import numpy as np
+import pytest
+from helpers import D
+from setup_reference import (
+    circle_sites_reference,
+    place_voids_reference,
+    void_rim_bonds_reference,
+)
+
+from lsmstudy.model.case import resolve_case
+from lsmstudy.model.microstructure import circle_sites, place_voids, streams
+from lsmstudy.model.scene import build_scene
+from lsmstudy.run.diagnostics import VoidRims, rim_bonds
+from lsmstudy.run.simulation import Simulation
+
+
+def test_circle_sites_as_before_on_random_circles():
+    rng = np.random.default_rng(3)
+    n_rows, n_cols = 60, 25
+    for _ in range(400):
+        dv = rng.uniform(0.5, 12.0) * D
+        xc = rng.uniform(-2 * D, 55 * D)
+        yc = rng.uniform(0, n_cols * D)
+        new = circle_sites(xc, yc, dv, n_rows, n_cols, D)
+        old = circle_sites_reference(xc, yc, dv, n_rows, n_cols, D)
+        for a, b in zip(new, old, strict=True):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize(
+    "seed,porosity,diameter,spread",
+    [(1, 0.15, 6 * D, 0.0), (2, 0.3, 4 * D, 0.0), (3, 0.2, 5 * D, 0.4), (4, 0.1, 2.5 * D, 0.0)],
+)
+def test_place_voids_as_before(seed, porosity, diameter, spread):
+    n_rows, n_cols = 80, 40
+    new = place_voids(porosity, diameter, spread, n_rows, n_cols, D, streams(seed)[0])
+    old = place_voids_reference(porosity, diameter, spread, n_rows, n_cols, D, streams(seed)[0])
+    assert new.n_voids == old.n_voids > 3
+    for name in ("centre_x", "centre_y", "diameter", "removed", "owner", "rim", "rim_start"):
+        a, b = getattr(new, name), getattr(old, name)
+        assert a.dtype == b.dtype, name
+        np.testing.assert_array_equal(a, b, err_msg=name)
+    assert new.porosity == old.porosity
+
+
+def porous_sim(porosity=0.3, diameter=25e-6, seed=5):
+    case = {
+        "sample": {"length": 0.3e-3, "width": 0.08e-3, "particle_diameter": D},
+        "drive": {"kind": "flyer", "thickness": 0.05e-3, "velocity": 100.0},
+        "voids": {"porosity": porosity, "diameter": diameter},
+        "seed": seed,
+    }
+    return Simulation(build_scene(resolve_case(case)))
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_void_rim_bonds_as_before_with_shared_rims_and_periodic_images(seed):
+    sim = porous_sim(seed=seed)
+    lat = sim.scene.lattice
+    rims = VoidRims(sim)
+    bonds, start = void_rim_bonds_reference(sim)
+    assert rims.bonds.dtype == bonds.dtype and rims.bond_start.dtype == start.dtype
+    np.testing.assert_array_equal(rims.bonds, bonds)
+    np.testing.assert_array_equal(rims.bond_start, start)
+    # the case holds what makes it hard: a particle on two rims, a bond in two voids' lists,
+    # and rim bonds across the periodic boundary
+    void_of = np.repeat(np.arange(rims.rim_start.size - 1), np.diff(rims.rim_start))
+    assert np.bincount(rims.rim).max() >= 2
+    assert np.unique(rims.bonds).size < rims.bonds.size
+    assert np.any(lat.bond_image[rims.bonds] != 0)
+    assert void_of.size == rims.rim.size
+
+
+def test_rim_bonds_as_the_scan_on_random_rims():
+    rng = np.random.default_rng(0)
+    n = 500
+    bond_j = rng.integers(0, n, 3 * n).astype(np.int32)
+    target = rng.random(3 * n) < 0.8
+    sizes = rng.integers(0, 12, 40)
+    rim = np.concatenate([rng.choice(n, s, replace=False) for s in sizes]).astype(np.int64)
+    start = np.r_[0, np.cumsum(sizes)].astype(np.int64)
+    bonds, bstart = rim_bonds(rim, start, bond_j, target, n)
+    i = np.tile(np.arange(n), 3)
+    for v in range(sizes.size):
+        on = np.zeros(n, bool)
+        on[rim[start[v] : start[v + 1]]] = True
+        want = np.flatnonzero(target & (on[i] | on[bond_j]))
+        np.testing.assert_array_equal(bonds[bstart[v] : bstart[v + 1]], want)
+    assert bstart[-1] == bonds.size
