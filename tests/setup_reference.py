@@ -180,3 +180,38 @@ def damped_limit_reference(kt, ct, gamma, to_dt, undamped):
         else:
             hi = mid
     return lo
+
+
+def slab_flags_reference(slab, n_slabs, counted, whole, dominant, in_rear):
+    """assess's (severed, in_rear_slab) as before: a pass over the rows per slab."""
+    severed = np.zeros(n_slabs, bool)
+    in_rear_slab = np.ones(n_slabs, bool)
+    for q in range(n_slabs):
+        r = (slab == q) & counted
+        pieces = np.unique(dominant[r & whole])
+        severed[q] = bool(np.any(~whole[r]) or pieces.size > 1)
+        in_rear_slab[q] = bool(np.all(in_rear[r]))
+    return severed, in_rear_slab
+
+
+def grain_ids_reference(
+    size: float, n_rows: int, n_cols: int, d: float, rng: np.random.Generator
+) -> np.ndarray:
+    """microstructure.grain_ids as before: every seed's distance for every site."""
+    h = ROW_SPACING * d
+    length, width = max((n_rows - 1) * h, h), n_cols * d
+    n_grains = max(1, round(length * width / size**2))
+    sx = rng.uniform(0.0, length, n_grains)
+    sy = rng.uniform(0.0, width, n_grains)
+    r = np.repeat(np.arange(n_rows), n_cols)
+    c = np.tile(np.arange(n_cols), n_rows)
+    x = r * h
+    y = (c + 0.5 * (r & 1)) * d
+    out = np.empty(x.size, np.int32)
+    chunk = max(1, 2_000_000 // n_grains)
+    for s in range(0, x.size, chunk):
+        dx = x[s : s + chunk, None] - sx[None, :]
+        dy = y[s : s + chunk, None] - sy[None, :]
+        dy -= width * np.round(dy / width)
+        out[s : s + chunk] = np.argmin(dx * dx + dy * dy, axis=1)
+    return out

@@ -1,5 +1,5 @@
 """The set-up made linear in the scene (issue 22, item 4) gives what the quadratic one gave:
-the voids, their rims and rim bonds, against the references in
+the voids, their rims and rim bonds, and the stability limits, against the references in
 setup_reference.py (the algorithms as they were)."""
 
 import numpy as np
@@ -7,14 +7,16 @@ import pytest
 from helpers import D
 from setup_reference import (
     circle_sites_reference,
+    grain_ids_reference,
     place_voids_reference,
+    slab_flags_reference,
     void_rim_bonds_reference,
 )
 
 from lsmstudy.model.case import resolve_case
-from lsmstudy.model.microstructure import circle_sites, place_voids, streams
+from lsmstudy.model.microstructure import circle_sites, grain_ids, place_voids, streams
 from lsmstudy.model.scene import build_scene
-from lsmstudy.run.diagnostics import VoidRims, rim_bonds
+from lsmstudy.run.diagnostics import VoidRims, rim_bonds, slab_flags, slab_of_rows
 from lsmstudy.run.simulation import Simulation
 
 
@@ -46,6 +48,30 @@ def test_place_voids_as_before(seed, porosity, diameter, spread):
         assert a.dtype == b.dtype, name
         np.testing.assert_array_equal(a, b, err_msg=name)
     assert new.porosity == old.porosity
+
+
+@pytest.mark.parametrize(
+    "size,n_rows,n_cols",
+    [(20e-6, 120, 60), (45e-6, 50, 9), (200e-6, 30, 20), (7e-6, 40, 31), (1e-3, 4, 3)],
+)
+def test_grain_ids_as_before(size, n_rows, n_cols):
+    for seed in range(3):
+        new = grain_ids(size, n_rows, n_cols, D, streams(seed)[1])
+        old = grain_ids_reference(size, n_rows, n_cols, D, streams(seed)[1])
+        assert new.dtype == old.dtype
+        np.testing.assert_array_equal(new, old)
+
+
+def test_grain_ids_tie_goes_to_the_lowest_seed():
+    from lsmstudy.model.microstructure import nearest_seed
+
+    # seed 0 at (1, 0), seeds 1 to 3 on the origin: the points on x = 0.5 are as near to all
+    # four (the lowest wins: 0), the third point nearest to the origin's three (1)
+    x = np.array([0.5, 0.5, 0.2])
+    y = np.array([0.0, 0.3, 0.1])
+    sx = np.array([1.0, 0.0, 0.0, 0.0])
+    sy = np.zeros(4)
+    np.testing.assert_array_equal(nearest_seed(x, y, sx, sy, 1.0, 1.0, 0.25), [0, 0, 1])
 
 
 def porous_sim(porosity=0.3, diameter=25e-6, seed=5):
@@ -92,3 +118,19 @@ def test_rim_bonds_as_the_scan_on_random_rims():
         want = np.flatnonzero(target & (on[i] | on[bond_j]))
         np.testing.assert_array_equal(bonds[bstart[v] : bstart[v + 1]], want)
     assert bstart[-1] == bonds.size
+
+
+def test_slab_flags_as_the_loop_over_slabs():
+    rng = np.random.default_rng(2)
+    for n_rows in (1, 5, 37, 200):
+        slab = slab_of_rows(n_rows, 6)
+        n_slabs = int(slab.max()) + 1
+        for _ in range(50):
+            counted = rng.random(n_rows) < rng.uniform(0.3, 1.0)
+            whole = rng.random(n_rows) < rng.uniform(0.5, 1.0)
+            dominant = np.where(whole, rng.integers(0, rng.integers(1, 4), n_rows), -1)
+            in_rear = whole & (rng.random(n_rows) < 0.9)
+            got = slab_flags(slab, n_slabs, counted, whole, dominant, in_rear)
+            want = slab_flags_reference(slab, n_slabs, counted, whole, dominant, in_rear)
+            for a, b in zip(got, want, strict=True):
+                np.testing.assert_array_equal(a, b)

@@ -245,7 +245,13 @@ def polygon_areas(x, y, rim, rim_start, width) -> np.ndarray:
 def grain_ids(
     size: float, n_rows: int, n_cols: int, d: float, rng: np.random.Generator
 ) -> np.ndarray:
-    """Voronoi grain of each target site [n_sites]: nearest of area / size^2 uniform seeds."""
+    """Voronoi grain of each target site [n_sites]: nearest of area / size^2 uniform seeds (the
+    lowest-numbered of equally near ones), y periodic.
+
+    The seeds are binned in cells at least ``size`` wide; each site looks at the seeds of the
+    cells around its own, ring by ring, until no seed further out can be nearer than the
+    nearest found (``nearest_seed``): linear in the sites, where every seed for every site was
+    their product."""
     h = ROW_SPACING * d
     length, width = max((n_rows - 1) * h, h), n_cols * d
     n_grains = max(1, round(length * width / size**2))
@@ -255,14 +261,61 @@ def grain_ids(
     c = np.tile(np.arange(n_cols), n_rows)
     x = r * h
     y = (c + 0.5 * (r & 1)) * d
-    out = np.empty(x.size, np.int32)
-    chunk = max(1, 2_000_000 // n_grains)
-    for s in range(0, x.size, chunk):
-        dx = x[s : s + chunk, None] - sx[None, :]
-        dy = y[s : s + chunk, None] - sy[None, :]
-        dy -= width * np.round(dy / width)
-        out[s : s + chunk] = np.argmin(dx * dx + dy * dy, axis=1)
-    return out
+    return nearest_seed(x, y, sx, sy, length, width, size).astype(np.int32)
+
+
+def nearest_seed(x, y, sx, sy, length, width, size):
+    """Index of the nearest seed (sx, sy) of each point (x, y), distances periodic in y (period
+    ``width``) and measured as ``dx^2 + dy^2`` with dy the nearest image; the lowest index of
+    equally near seeds, as ``argmin`` over all of them gives."""
+    n_x = max(1, int(length // size))
+    n_y = max(1, int(width // size))
+    cell_x, cell_y = length / n_x, width / n_y
+    reach = min(cell_x, cell_y)  # a seed k cells away (Chebyshev) is at least (k - 1) reach away
+
+    def cells(px, py):
+        ix = np.clip((px / cell_x).astype(np.int64), 0, n_x - 1)
+        iy = np.clip((py / cell_y).astype(np.int64), 0, n_y - 1)
+        return ix, iy
+
+    ix_s, iy_s = cells(sx, sy)
+    order = np.argsort(ix_s * n_y + iy_s, kind="stable")  # by cell, then by index
+    count = np.bincount(ix_s * n_y + iy_s, minlength=n_x * n_y)
+    start = np.cumsum(count) - count
+    ix, iy = cells(x, y)
+    best = np.full(x.size, -1, np.int64)
+    best_d2 = np.full(x.size, np.inf)
+    todo = np.arange(x.size)
+    ring = 0
+    while todo.size:
+        for ox in range(-ring, ring + 1):
+            for oy in range(-ring, ring + 1):
+                if max(abs(ox), abs(oy)) != ring:
+                    continue
+                cx = ix[todo] + ox
+                inside = (cx >= 0) & (cx < n_x)
+                p = todo[inside]
+                cell = cx[inside] * n_y + (iy[p] + oy) % n_y
+                k = 0
+                while p.size:
+                    has = count[cell] > k
+                    p, cell = p[has], cell[has]
+                    seed = order[start[cell] + k]
+                    dx = x[p] - sx[seed]
+                    dy = y[p] - sy[seed]
+                    dy -= width * np.round(dy / width)
+                    d2 = dx * dx + dy * dy
+                    better = (d2 < best_d2[p]) | ((d2 == best_d2[p]) & (seed < best[p]))
+                    best[p[better]] = seed[better]
+                    best_d2[p[better]] = d2[better]
+                    k += 1
+        # every seed not yet seen is at least ring * reach away (and none is left once the
+        # rings cover the grid); the margin covers the rounding of d2
+        if ring >= max(n_x, n_y):
+            break
+        todo = todo[~(best_d2[todo] < (ring * reach) ** 2 * (1 - 1e-9))]
+        ring += 1
+    return best
 
 
 def weibull_factors(modulus: float, n: int, rng: np.random.Generator) -> np.ndarray:

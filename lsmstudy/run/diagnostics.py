@@ -170,6 +170,22 @@ def damage_profile(initial, broken, slab):
         return np.where(n_dir > 0, frac / np.maximum(n_dir, 1), np.nan)
 
 
+def slab_flags(slab, n_slabs, counted, whole, dominant, in_rear):
+    """(severed [n_slabs], in_rear [n_slabs]) from the target's rows [n_rows]: a slab is severed
+    where one of its ``counted`` rows is not whole, or its whole rows are of more than one
+    piece (``dominant``); it is in the rear piece where all its counted rows are (``in_rear``).
+    One pass over the rows (a per-slab count, and the least and greatest piece)."""
+    severed = np.bincount(slab[counted & ~whole], minlength=n_slabs) > 0
+    in_rear_slab = np.bincount(slab[counted & ~in_rear], minlength=n_slabs) == 0
+    held = counted & whole
+    lo = np.full(n_slabs, np.iinfo(np.int64).max)
+    hi = np.full(n_slabs, np.iinfo(np.int64).min)
+    np.minimum.at(lo, slab[held], dominant[held])
+    np.maximum.at(hi, slab[held], dominant[held])
+    severed |= lo < hi  # two pieces or more (a slab without whole rows has lo > hi)
+    return severed, in_rear_slab
+
+
 def contiguous_depths(severe: np.ndarray, sound: np.ndarray, edges: np.ndarray):
     """(damaged_depth, shielded_depth), m: the run of ``severe`` slabs from the impact face,
     and the run of ``sound`` slabs ending at the rear face."""
@@ -389,13 +405,7 @@ def assess(sim, rims: VoidRims | None = None) -> EndState:
     tail = np.arange(n_rows) > held[-1] if held.size else np.zeros(n_rows, bool)
     in_rear = whole & (dominant == rear)
     n_slabs = profile.size
-    severed = np.zeros(n_slabs, bool)
-    in_rear_slab = np.ones(n_slabs, bool)
-    for q in range(n_slabs):
-        r = (slab == q) & has_members & ~tail
-        pieces = np.unique(dominant[r & whole])
-        severed[q] = bool(np.any(~whole[r]) or pieces.size > 1)
-        in_rear_slab[q] = bool(np.all(in_rear[r]))
+    severed, in_rear_slab = slab_flags(slab, n_slabs, has_members & ~tail, whole, dominant, in_rear)
     with np.errstate(invalid="ignore"):
         heavy = np.nan_to_num(profile, nan=0.0) >= sc.severe_damage
     severe = heavy | severed
