@@ -4,15 +4,17 @@ setup_reference.py (the algorithms as they were)."""
 
 import numpy as np
 import pytest
-from helpers import D
+from helpers import ALUMINA_SPRINGS, D
 from setup_reference import (
     circle_sites_reference,
+    damped_limit_reference,
     grain_ids_reference,
     place_voids_reference,
     slab_flags_reference,
     void_rim_bonds_reference,
 )
 
+from lsmstudy.model import stability
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.microstructure import circle_sites, grain_ids, place_voids, streams
 from lsmstudy.model.scene import build_scene
@@ -118,6 +120,79 @@ def test_rim_bonds_as_the_scan_on_random_rims():
         want = np.flatnonzero(target & (on[i] | on[bond_j]))
         np.testing.assert_array_equal(bonds[bstart[v] : bstart[v + 1]], want)
     assert bstart[-1] == bonds.size
+
+
+@pytest.mark.parametrize("rotation", [True, False])
+@pytest.mark.parametrize("zeta", [0.02, 0.05, 0.1, 0.2, 0.5, 1.0])
+def test_damped_lattice_limit_as_before(rotation, zeta):
+    spr = ALUMINA_SPRINGS
+    undamped = stability.max_time_step_factor(spr, rotation, 0.0)
+    kt, ct = stability._dynamical_matrices(spr, rotation, 48)
+    gamma = stability._gamma(spr, zeta)
+    to_dt = spr.d / spr.c_l
+    new = stability._damped_limit(kt, ct, gamma, to_dt, undamped)
+    assert new == damped_limit_reference(kt, ct, gamma, to_dt, undamped)
+
+
+@pytest.mark.parametrize("flyer", ["copper", "tungsten", "steel"])
+@pytest.mark.parametrize("zeta", [0.05, 0.3])
+def test_damped_strip_limit_as_before(flyer, zeta):
+    from lsmstudy.model.flyer import interface_stiffness
+    from lsmstudy.model.materials import PRESETS, matched_springs
+
+    spr = ALUMINA_SPRINGS
+    fspr, _ = matched_springs(PRESETS[flyer], D, "strain")
+    k_if = interface_stiffness(fspr.k_n, spr.k_n)
+    kt, ct = stability._strip_matrices(spr, fspr, k_if, True, 6, 32)
+    to_dt = spr.d / spr.c_l
+    c_s = 2.0 / (np.sqrt(float(np.linalg.eigvalsh(kt).max())) * to_dt)
+    new = stability._damped_limit(kt, ct * zeta, 1.0, to_dt, c_s)
+    assert new == damped_limit_reference(kt, ct * zeta, 1.0, to_dt, c_s)
+
+
+def test_radius_of_a_subset_is_that_of_the_whole_batch():
+    # what the subset bisection relies on: each matrix's eigenvalues do not depend on the batch
+    kt, ct = stability._dynamical_matrices(ALUMINA_SPRINGS, True, 48)
+    dt = 0.9 * ALUMINA_SPRINGS.d / ALUMINA_SPRINGS.c_l
+    gamma = stability._gamma(ALUMINA_SPRINGS, 0.1)
+    per_k = stability._radii(kt, ct, dt, gamma)
+    pick = np.array([5, 77, 1000, 2303])
+    np.testing.assert_array_equal(stability._radii(kt[pick], ct[pick], dt, gamma), per_k[pick])
+
+
+def flyer_limit_reference(target, flyer, k_if, rotation, zeta):
+    """flyer_time_step_factor as before: the strip's damped limit always bisected in full."""
+    c_t = stability.max_time_step_factor(target, rotation, zeta)
+    c_f = stability.max_time_step_factor(flyer, rotation, zeta) * target.c_l / flyer.c_l
+    kt, ct = stability._strip_matrices(target, flyer, k_if, rotation, 6, 32)
+    to_dt = target.d / target.c_l
+    c_s = 2.0 / (np.sqrt(float(np.linalg.eigvalsh(kt).max())) * to_dt)
+    c_s = damped_limit_reference(kt, ct * zeta, 1.0, to_dt, c_s)
+    limits = {"target": c_t, "flyer": c_f, "interface": c_s}
+    which = min(limits, key=lambda k: (limits[k], k != "target"))
+    return limits[which], which
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("flyer,zeta", [("copper", 0.5), ("boron_carbide", 0.05), ("heavy", 0.05)])
+def test_flyer_limit_as_before(flyer, zeta):
+    # (the reference bisects the strip in full: some 20 s a case)
+    import dataclasses
+
+    from lsmstudy.model.flyer import interface_stiffness
+    from lsmstudy.model.materials import PRESETS, matched_springs
+
+    spr = ALUMINA_SPRINGS
+    if flyer == "heavy":  # the interface sets the limit (test_flyer)
+        mat = dataclasses.replace(PRESETS["alumina"], youngs_modulus=370e11, density=3900e2)
+        fspr = matched_springs(mat, D)[0]
+        k_if = fspr.k_n + spr.k_n
+    else:
+        fspr = matched_springs(PRESETS[flyer], D)[0]
+        k_if = interface_stiffness(fspr.k_n, spr.k_n)
+    got = stability.flyer_time_step_factor.__wrapped__(spr, fspr, k_if, True, zeta)
+    assert got == flyer_limit_reference(spr, fspr, k_if, True, zeta)
+    assert (got[1] == "interface") == (flyer == "heavy")
 
 
 def test_slab_flags_as_the_loop_over_slabs():

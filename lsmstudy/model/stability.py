@@ -90,6 +90,12 @@ def _gamma(springs: Springs, damping_ratio: float) -> float:
 
 
 def _radius(kt: np.ndarray, ct: np.ndarray, dt: float, gamma: float) -> float:
+    return float(_radii(kt, ct, dt, gamma).max())
+
+
+def _radii(kt: np.ndarray, ct: np.ndarray, dt: float, gamma: float) -> np.ndarray:
+    """Spectral radius of the damped update at each wavevector [n_k]. Each matrix's eigenvalues
+    are its own LAPACK call: a subset of the wavevectors gives the same radii, to the bit."""
     n = kt.shape[1]
     eye = np.eye(n)
     damp = eye - dt * gamma * ct
@@ -98,7 +104,7 @@ def _radius(kt: np.ndarray, ct: np.ndarray, dt: float, gamma: float) -> float:
     amp[:, :n, n:] = dt * damp
     amp[:, n:, :n] = -dt * kt
     amp[:, n:, n:] = damp
-    return float(np.abs(np.linalg.eigvals(amp)).max())
+    return np.abs(np.linalg.eigvals(amp)).max(axis=1)
 
 
 @lru_cache(maxsize=64)
@@ -119,17 +125,37 @@ def max_time_step_factor(
     return _damped_limit(kt, ct, _gamma(springs, damping_ratio), springs.d / springs.c_l, undamped)
 
 
+# the wavevectors the damped bisection tries first: those whose highest undamped frequency^2
+# is at least this share of the highest (the limit's own are within 2 % of it for alumina)
+FIRST_SHARE = 0.98
+
+
 def _damped_limit(kt, ct, gamma: float, to_dt: float, undamped: float) -> float:
     """The factor C (dt = C to_dt) at which the damped update's spectral radius first exceeds
-    1, by bisection below the undamped limit to 1e-6 relative."""
-    lo, hi = 0.0, undamped
-    while hi - lo > 1e-6 * undamped:
-        mid = 0.5 * (lo + hi)
-        if _radius(kt, ct, mid * to_dt, gamma) <= 1.0 + 1e-6:
-            lo = mid
-        else:
-            hi = mid
-    return lo
+    1, by bisection below the undamped limit to 1e-6 relative.
+
+    The bisection runs on the wavevectors of the highest frequencies only (``FIRST_SHARE``),
+    then checks its result on all of them; where one of the others is unstable there, it is
+    added and the bisection runs again. An unstable step of the subset is unstable on all
+    (the same radii, ``_radii``), and the stable steps are all below the result, which is
+    stable on all: so the result is that of the bisection on every wavevector (the radius
+    falls below 1 + 1e-6 once, going down from the limit), at a fraction of its cost, which
+    the matrices' size (the strip's rows) cubes."""
+    w2 = np.linalg.eigvalsh(kt).max(axis=1)
+    sub = np.flatnonzero(w2 >= FIRST_SHARE * w2.max())
+    while True:
+        ks, cs = kt[sub], ct[sub]
+        lo, hi = 0.0, undamped
+        while hi - lo > 1e-6 * undamped:
+            mid = 0.5 * (lo + hi)
+            if _radius(ks, cs, mid * to_dt, gamma) <= 1.0 + 1e-6:
+                lo = mid
+            else:
+                hi = mid
+        over = np.flatnonzero(_radii(kt, ct, lo * to_dt, gamma) > 1.0 + 1e-6)
+        if over.size == 0:
+            return lo
+        sub = np.union1d(sub, over)
 
 
 def _strip_matrices(
@@ -214,7 +240,19 @@ def flyer_time_step_factor(
     w2 = np.linalg.eigvalsh(kt)
     c_s = 2.0 / (math.sqrt(float(w2.max())) * to_dt)
     if damping_ratio > 0.0:
-        c_s = _damped_limit(kt, ct * damping_ratio, 1.0, to_dt, c_s)
+        c_s = _strip_limit(kt, ct * damping_ratio, to_dt, c_s, min(c_t, c_f))
     limits = {"target": c_t, "flyer": c_f, "interface": c_s}
     which = min(limits, key=lambda k: (limits[k], k != "target"))  # a tie: the target's
     return limits[which], which
+
+
+def _strip_limit(kt, ct, to_dt: float, undamped: float, bulk: float) -> float:
+    """The strip's damped limit where it can set the scene's, else inf.
+
+    Where the strip's update is stable just above ``bulk`` (the smaller of the two lattices'
+    limits, by more than the bisection's tolerance), the bisection would end at ``bulk`` or
+    above, and the interface does not set the limit: one evaluation instead of a bisection."""
+    above = bulk + 2e-6 * undamped
+    if above < undamped and _radius(kt, ct, above * to_dt, 1.0) <= 1.0 + 1e-6:
+        return math.inf
+    return _damped_limit(kt, ct, 1.0, to_dt, undamped)
