@@ -170,6 +170,22 @@ def damage_profile(initial, broken, slab):
         return np.where(n_dir > 0, frac / np.maximum(n_dir, 1), np.nan)
 
 
+def slab_flags(slab, n_slabs, counted, whole, dominant, in_rear):
+    """(severed [n_slabs], in_rear [n_slabs]) from the target's rows [n_rows]: a slab is severed
+    where one of its ``counted`` rows is not whole, or its whole rows are of more than one
+    piece (``dominant``); it is in the rear piece where all its counted rows are (``in_rear``).
+    One pass over the rows (a per-slab count, and the least and greatest piece)."""
+    severed = np.bincount(slab[counted & ~whole], minlength=n_slabs) > 0
+    in_rear_slab = np.bincount(slab[counted & ~in_rear], minlength=n_slabs) == 0
+    held = counted & whole
+    lo = np.full(n_slabs, np.iinfo(np.int64).max)
+    hi = np.full(n_slabs, np.iinfo(np.int64).min)
+    np.minimum.at(lo, slab[held], dominant[held])
+    np.maximum.at(hi, slab[held], dominant[held])
+    severed |= lo < hi  # two pieces or more (a slab without whole rows has lo > hi)
+    return severed, in_rear_slab
+
+
 def contiguous_depths(severe: np.ndarray, sound: np.ndarray, edges: np.ndarray):
     """(damaged_depth, shielded_depth), m: the run of ``severe`` slabs from the impact face,
     and the run of ``sound`` slabs ending at the rear face."""
@@ -228,7 +244,11 @@ INTACT, CRACKED, COLLAPSED = 0, 1, 2
 
 class VoidRims:
     """What the void classification needs, prepared once per run: per void, its rim particles
-    (lattice indices, in rest-angle order) and the target bonds that touch its rim."""
+    (lattice indices, in rest-angle order) and the target bonds that touch its rim (in slot
+    order).
+
+    Linear in particles, bonds and voids (``rim_bonds``): a particle can lie on two voids' rims
+    (the one particle between them), so a bond can touch two rims."""
 
     def __init__(self, sim):
         sc = sim.scene
@@ -237,22 +257,48 @@ class VoidRims:
         first = -lat.row_start * lat.n_cols
         self.rim = voids.rim + first
         self.rim_start = voids.rim_start
-        n = lat.n_particles
-        i, j = lat.bond_i, lat.bond_j
-        bonds, start = [], [0]
-        on_rim = np.zeros(n, bool)
-        for v in range(voids.n_voids):
-            idx = self.rim[self.rim_start[v] : self.rim_start[v + 1]]
-            on_rim[:] = False
-            on_rim[idx] = True
-            b = np.flatnonzero(sim.target_bond & (on_rim[i] | on_rim[j]))
-            bonds.append(b)
-            start.append(start[-1] + b.size)
-        self.bonds = np.concatenate(bonds) if bonds else np.zeros(0, np.int64)
-        self.bond_start = np.array(start)
+        self.bonds, self.bond_start = rim_bonds(
+            self.rim, self.rim_start, lat.bond_j, sim.target_bond, lat.n_particles
+        )
         self.area0 = polygon_areas(lat.x, lat.y, self.rim, self.rim_start, lat.width)
         self.x0, self.y0 = lat.x, lat.y
         self.width = lat.width
+
+
+def rim_bonds(rim, rim_start, bond_j, target_bond, n_particles):
+    """(bonds, bond_start): per void v, the slots ``b`` with ``target_bond[b]`` whose near end
+    (``b % n``) or far end (``bond_j[b]``) is on v's rim, ascending, in
+    ``bonds[bond_start[v]:bond_start[v + 1]]``.
+
+    One pass: each particle's voids (a CSR of the rims by particle), each target bond with a rim
+    end expanded into a (void, bond) pair per void of each end, and the pairs' unique sorted
+    keys void * n_slots + b grouped by void (n log n in the rims' bonds)."""
+    n = n_particles
+    n_voids = rim_start.size - 1
+    n_slots = bond_j.size
+    rim = np.asarray(rim, np.int64)
+    void_of = np.repeat(np.arange(n_voids, dtype=np.int64), np.diff(rim_start))
+    order = np.argsort(rim, kind="stable")
+    by_particle = void_of[order]  # the voids of particle p: by_particle[pstart[p]:pstart[p+1]]
+    count = np.bincount(rim, minlength=n)
+    pstart = np.zeros(n + 1, np.int64)
+    np.cumsum(count, out=pstart[1:])
+    near = np.tile(np.arange(n, dtype=np.int64), 3)
+    far = np.asarray(bond_j, np.int64)
+    cand = np.flatnonzero(target_bond & ((count[near] > 0) | (count[far] > 0)))
+    keys = []
+    for end in (near[cand], far[cand]):
+        k = count[end]
+        b = np.repeat(cand, k)
+        # the position of each repeat within its particle's voids
+        offset = np.arange(b.size) - np.repeat(np.cumsum(k) - k, k)
+        v = by_particle[np.repeat(pstart[end], k) + offset]
+        keys.append(v * n_slots + b)
+    key = np.unique(np.concatenate(keys))
+    bonds = (key % n_slots).astype(np.int64)
+    start = np.zeros(n_voids + 1, np.int64)
+    np.cumsum(np.bincount(key // n_slots, minlength=n_voids), out=start[1:])
+    return bonds, start
 
 
 def void_states(sim, rims: VoidRims, piece_size: np.ndarray, collapse_ratio: float):
@@ -359,13 +405,7 @@ def assess(sim, rims: VoidRims | None = None) -> EndState:
     tail = np.arange(n_rows) > held[-1] if held.size else np.zeros(n_rows, bool)
     in_rear = whole & (dominant == rear)
     n_slabs = profile.size
-    severed = np.zeros(n_slabs, bool)
-    in_rear_slab = np.ones(n_slabs, bool)
-    for q in range(n_slabs):
-        r = (slab == q) & has_members & ~tail
-        pieces = np.unique(dominant[r & whole])
-        severed[q] = bool(np.any(~whole[r]) or pieces.size > 1)
-        in_rear_slab[q] = bool(np.all(in_rear[r]))
+    severed, in_rear_slab = slab_flags(slab, n_slabs, has_members & ~tail, whole, dominant, in_rear)
     with np.errstate(invalid="ignore"):
         heavy = np.nan_to_num(profile, nan=0.0) >= sc.severe_damage
     severe = heavy | severed
