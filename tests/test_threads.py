@@ -51,6 +51,21 @@ def test_on_a_quiet_machine_the_run_keeps_its_threads():
     assert g.current == 2 and total <= 1.05 * 20_000 * quiet[2]
 
 
+@pytest.mark.parametrize("segment", [1, 2, 3])
+def test_a_probe_over_segments_shorter_than_itself_still_ends(segment):
+    # the Python-samples path stops every per_sample steps (1, 2 or 3 for some scenes): a probe
+    # is then made of several segments, and must end, not hold the probed count for the run
+    quiet = {1: 1.0, 2: 0.55}
+    g = Governor(2, start=2)
+    total = simulated_run(g, quiet, 20_000, segment=segment)
+    assert g.current == 2 and g.mean_threads() > 1.95
+    assert total <= 1.05 * 20_000 * quiet[2]
+    loaded = {1: 1.0, 2: 30.0}
+    g = Governor(2, start=1)
+    total = simulated_run(g, loaded, 20_000, segment=segment)
+    assert g.current == 1 and total <= 1.10 * 20_000
+
+
 def test_a_load_that_comes_and_goes_is_followed():
     g = Governor(2, start=2)
     step, n = 0, 40_000

@@ -103,6 +103,7 @@ class Governor:
         self.current = start
         self.rate: dict[int, float] = {}  # threads -> the latest seconds a step
         self.probing = False
+        self.probe = [0, 0.0]
         # on the requested count, check one thread early; on one (a loaded machine), wait
         self.next_probe = 2 * self.PROBE_STEPS if start > 1 else self.REPROBE_STEPS
         self.backoff = self.REPROBE_STEPS
@@ -128,8 +129,9 @@ class Governor:
             return target
         if not self.probing and step >= self.next_probe:
             self.probing = True
+            self.probe = [0, 0.0]  # its steps and seconds so far
         if self.probing:
-            return min(target, step + self.PROBE_STEPS)
+            return min(target, step + self.PROBE_STEPS - self.probe[0])
         return min(target, self.next_probe)
 
     def record(self, step0: int, step1: int, seconds: float) -> None:
@@ -138,15 +140,20 @@ class Governor:
             return
         n = self.count()
         self.steps_on[n] = self.steps_on.get(n, 0) + step1 - step0
-        before, self.rate[n] = self.rate.get(n), seconds / (step1 - step0)
         if not self.probing:
+            before, self.rate[n] = self.rate.get(n), seconds / (step1 - step0)
             if n > 1 and before is not None and self.rate[n] > self.SLOWDOWN * before:
                 # a load arrived (or a heavier phase): probe one thread now
                 self.next_probe = step1
                 self.backoff = self.REPROBE_STEPS
             return
-        if step1 - step0 < self.PROBE_STEPS:
-            return  # cut short by the loop's own stop: finish the probe in the next segment
+        # a probe may come in several segments where the loop stops often (samples every
+        # step or two, snapshots): its steps and seconds add up until it has PROBE_STEPS
+        self.probe[0] += step1 - step0
+        self.probe[1] += seconds
+        if self.probe[0] < self.PROBE_STEPS:
+            return
+        self.rate[n] = self.probe[1] / self.probe[0]
         self.probing = False
         mine = self.rate.get(self.current)
         if mine is not None and self.rate[n] * self.MARGIN < mine:
