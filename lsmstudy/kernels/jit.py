@@ -61,9 +61,17 @@ def _shared_locator():
 
 
 def _install_shared_locator() -> bool:
+    """Put the locator first in numba's list; False (numba's own layout stays) where numba's
+    source stamps are file times (before numba 0.68 they were (mtime, size): two checkouts
+    would then each find the other's entries stale and compile again, taking turns) or where
+    NUMBA_CACHE_LOCATOR_CLASSES replaces the list."""
+    if os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"):
+        return False
     try:
         from numba.core import caching
 
+        if not hasattr(caching, "_hash_source_file"):  # stamps are not content hashes
+            return False
         impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # 0.68: CacheImpl
         locator = _shared_locator()
         if not any(c.__name__ == locator.__name__ for c in impl._locator_classes):
