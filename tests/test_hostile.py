@@ -297,10 +297,15 @@ def test_values_that_cannot_run_are_refused_by_plan_within_seconds(tmp_path, bod
 
 
 def test_the_limits_are_raised_by_their_flags(tmp_path):
-    path = study_file(tmp_path, '[sweep]\n"sample.length" = [1.0]\n"sample.width" = [1.0]\n')
+    # a dense 1 m x 1 m sample at its full width (the strip off): beyond the core-hour limit
+    big = '[sweep]\n"sample.length" = [1.0]\n"sample.width" = [1.0]\n'
+    path = study_file(tmp_path, big + '"numerics.strip" = ["off"]\n')
     refused(lsm("plan", path, "--max-memory", "1e6"), 2, "core-hours", "--max-core-hours")
     res = lsm("plan", path, "--max-memory", "1e6", "--max-core-hours", "1e9")
     assert res.returncode == 0, res.stderr
+    # on its periodic strip (nothing random across the width) the same case is within it
+    res = lsm("plan", study_file(tmp_path, big, file="strip.toml"), "--max-memory", "1e6")
+    assert res.returncode == 0 and "periodic strip" in res.stdout, res.stderr
     many = study_file(tmp_path, "[sweep]\nseed = {count = 200000}\n", file="many.toml")
     refused(lsm("plan", many), 2, "200,000 values", "--max-cases")
 

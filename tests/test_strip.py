@@ -1,5 +1,6 @@
-"""The narrowest periodic strip (issue 22, item 6; lsmstudy.model.strip): a scene with nothing
-random across its width runs on a few columns and reports the whole width's outputs."""
+"""The narrowest periodic strip (issue 22, item 6; lsmstudy.model.strip, run.strip): a scene
+with nothing random across its width runs on a few columns and reports the whole width's
+outputs."""
 
 import copy
 
@@ -10,7 +11,9 @@ import lsmstudy
 from lsmstudy.model import strip as strip_mod
 from lsmstudy.model.case import CaseError, case_identity, resolve_case
 from lsmstudy.model.scene import build_scene, case_strip, describe
-from lsmstudy.model.strip import (
+from lsmstudy.model.strip import plan_strip, strip_case, strip_columns
+from lsmstudy.run.dataset import VARIABLES
+from lsmstudy.run.strip import (
     COORDS,
     KEEP,
     NEVER,
@@ -19,11 +22,7 @@ from lsmstudy.model.strip import (
     TILE_BOND,
     TILE_PARTICLE,
     check_strip,
-    plan_strip,
-    strip_case,
-    strip_columns,
 )
-from lsmstudy.run.dataset import VARIABLES
 
 # dense, fracturing (a crushed face and a spall), a trap-free rear: 12 columns, a strip of 3
 DENSE = {

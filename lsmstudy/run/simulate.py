@@ -14,7 +14,8 @@ from typing import Any
 from lsmstudy import __version__
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.scene import build_scene, case_strip
-from lsmstudy.model.strip import check_strip, expand, strip_case
+from lsmstudy.model.strip import strip_case
+from lsmstudy.run.strip import check_strip, expand
 from lsmstudy.run.threads import _COMPILE_TIME
 
 #: the tiny case that compiles every kernel (rotation, damping, probes and a flyer on), and that
