@@ -4,7 +4,9 @@ Heavy modules (numba, xarray, dask) load only when used, so the CLI starts fast.
 """
 
 __version__ = "0.1.0"
-MODEL_VERSION = "1"
+# part of every case id: raised when the same resolved case gives other results or outputs
+# ("2": issue 22's auto output interval, floored at d / c_L and sparse while a run settles)
+MODEL_VERSION = "2"
 
 __all__ = ["simulate", "open_study", "open_dataset", "__version__", "MODEL_VERSION"]
 

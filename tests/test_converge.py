@@ -208,6 +208,9 @@ end_time = 60e-9
 damping_ratio = 0.0
 [outputs]
 n_probes = 0
+# the interval the numbers were measured with (1/400 of the end; the auto interval is at least
+# d / c_L since issue 22, and a sampled maximum, energy_error_max, depends on its sampling)
+output_interval = 0.15e-9
 [converge]
 {converge}
 """

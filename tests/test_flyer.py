@@ -133,9 +133,13 @@ def test_the_free_surface_plateau_is_the_elastic_impedance_match(runs, name):
     # a flyer of the target's own impedance would give v: far outside the tolerance
     assert abs(plateau - V) > 0.3 * V
     # the pulse lasts the flyer's own round trip 2 L_f / c_L,f (not the target's 2 L_f / c_L)
+    # (the crossings of u interpolated between samples, which are d / c_L apart since issue 22)
     up = np.flatnonzero(f >= u)[0]
     down = up + np.flatnonzero(f[up:] < u)[0]
-    assert t[down] - t[up] == pytest.approx(transit, rel=0.05)
+    t_up, t_down = (
+        np.interp(u, f[[i - 1, i]][::s], t[[i - 1, i]][::s]) for i, s in ((up, 1), (down, -1))
+    )
+    assert t_down - t_up == pytest.approx(transit, rel=0.05)
     assert abs(transit - 2 * float(ds.flyer_thickness) / float(ds.longitudinal_wave_speed)) > (
         0.2 * transit
     )

@@ -380,7 +380,8 @@ SCHEMA: dict[str, dict[str, Param]] = {
             AUTO,
             "float",
             "s",
-            "time between samples; auto: 1/400 of the free-surface record's time",
+            "time between samples; auto: 1/400 of the free-surface record's time, at least "
+            "d / c_L, and with an auto end only the end-state checks after the record",
             low=0,
             low_open=True,
             auto=True,

@@ -30,6 +30,18 @@ def record_duration(
     return length / c_l + 4 * flyer_length / c_flyer
 
 
+# the auto output interval's samples over the free-surface record (or an explicit end time)
+SAMPLES_PER_RECORD = 400
+
+
+def auto_output_interval(record: float, d: float, c_l: float) -> float:
+    """The auto output interval (s): 1/400 of the record (or of an explicit end time), never
+    finer than one lattice transit d / c_L (issue 22's decision). A tiny scene's record is only
+    some 70 transits long, and 1/400 of it sampled every 2 steps at C = 0.1; what the floor
+    costs the record is measured in docs/accuracy.md ("The sampling floor")."""
+    return max(record / SAMPLES_PER_RECORD, d / c_l)
+
+
 @dataclass(frozen=True)
 class Clock:
     """The run's times (s): the time step, its stability limit as a factor, the earliest and
@@ -42,6 +54,8 @@ class Clock:
     settle_window: float
     output_interval: float
     auto_end: bool
+    # an auto end with the auto interval: after the record, samples only at the end-state checks
+    sparse_settling: bool = False
 
 
 def clock(
@@ -103,8 +117,9 @@ def clock(
         cap = end_time
     _check_steps("numerics.max_end_time" if auto_end else "numerics.end_time", cap, dt)
     out_dt = case["outputs"]["output_interval"]
+    sparse = out_dt == AUTO and auto_end
     if out_dt == AUTO:
-        out_dt = record / 400 if auto_end else end_time / 400
+        out_dt = auto_output_interval(record if auto_end else end_time, spr.d, spr.c_l)
     return Clock(
         dt=dt,
         max_time_step_factor=c_max,
@@ -113,6 +128,7 @@ def clock(
         settle_window=float(window),
         output_interval=float(max(out_dt, dt)),
         auto_end=auto_end,
+        sparse_settling=sparse,
     )
 
 

@@ -92,6 +92,7 @@ class Scene:
     settle_tolerance: float
     auto_end: bool
     output_interval: float
+    sparse_settling: bool  # after the record, samples only at the end-state checks (auto interval)
     rotation: bool
     contacts: bool
     fracture: bool
@@ -545,6 +546,7 @@ def assemble_scene(
         settle_tolerance=float(num["settle_tolerance"]),
         auto_end=times.auto_end,
         output_interval=times.output_interval,
+        sparse_settling=times.sparse_settling,
         rotation=bool(rotation),
         contacts=bool(contacts),
         fracture=crit != "none",

@@ -257,10 +257,12 @@ class Simulation:
         """Run to the scene's end (its end time, or until its end state settles); returns the
         arrays for the dataset.
 
-        Outputs are sampled every output interval and at the end. The end-state diagnostics
-        are assessed every quarter of the settling window; the end state has settled when it
-        is the same (``EndState.same_as``) as one window before. An auto end stops at the
-        first such check after the free-surface record is complete, or at the cap.
+        Outputs are sampled every output interval and at the end; with the auto interval and an
+        auto end (``Scene.sparse_settling``), every output interval to the end of the
+        free-surface record (and at it), then only at the end-state checks. The end-state
+        diagnostics are assessed every quarter of the settling window; the end state has
+        settled when it is the same (``EndState.same_as``) as one window before. An auto end
+        stops at the first such check after the free-surface record is complete, or at the cap.
 
         ``compiled_samples``: take the samples inside the compiled loop (``Recorder.advance``;
         the same numbers); None: where the scene is small (``recorder.COMPILED_UP_TO``).
@@ -282,6 +284,9 @@ class Simulation:
         n_max = math.ceil(sc.max_end_time / dt - 1e-9) if sc.auto_end else n_min
         per_check = max(1, round(sc.settle_window / 4 / dt))
         window = 4 * per_check
+        # the auto interval with an auto end: once the free-surface record is complete, the
+        # run only settles, and a sample at each end-state check shows it (issue 22)
+        sparse = sc.sparse_settling and sc.auto_end
         micro = sc.microstructure
         has_voids = micro is not None and micro.voids is not None and micro.voids.n_voids > 0
         rims = VoidRims(self) if has_voids else None
@@ -301,23 +306,30 @@ class Simulation:
                     n_max,
                     snapshots.next_step(self.step) or n_max,
                 )
+                if sparse and self.step < n_min < target:
+                    target = n_min  # the record's end: its last sample
                 target = governor.plan(self.step, target)
                 if governor.active:
                     numba.set_num_threads(governor.count())
+                # after the record of a sparse run: samples at the checks only
+                stride = per_check if sparse and self.step >= n_min else per_sample
                 step0 = self.step
                 t0 = _time.perf_counter()
                 if compiled:  # the samples up to target (and at it) taken on the way
-                    recorder.advance(self, target, per_sample, n_max, tolerance)
+                    # (the record's end sampled as a last step is: with its measured pass)
+                    at_end = sparse and target == n_min
+                    recorder.advance(self, target, stride, n_min if at_end else n_max, tolerance)
                 else:
-                    target = min(target, (self.step // per_sample + 1) * per_sample)
-                    self.advance(target - self.step, target % per_sample == 0 or target == n_max)
+                    target = min(target, (self.step // stride + 1) * stride)
+                    ends = target % stride == 0 or target == n_max
+                    self.advance(target - self.step, ends or (sparse and target == n_min))
                 seconds = _time.perf_counter() - t0
                 loop_time += seconds
                 governor.record(step0, self.step, seconds)
                 last = self.step == n_max
                 if snapshots.due(self.step):
                     snapshots.take(self)
-                sampled = self.step % per_sample == 0 or last
+                sampled = self.step % stride == 0 or last or (sparse and self.step == n_min)
                 if sampled and not compiled:
                     self._sample(recorder, tolerance)
                 if self.step % per_check == 0 or last:

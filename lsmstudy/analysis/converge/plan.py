@@ -107,12 +107,25 @@ def base_level(lever: str, base: dict, spr=None) -> float:
     if lever == "damping_ratio":
         return num["damping_ratio"]
     if lever == "samples_per_record":
-        return 400.0 if base["outputs"]["output_interval"] == AUTO else math.nan
+        if base["outputs"]["output_interval"] != AUTO:
+            return math.nan
+        return auto_samples_per_record(base)
     if lever == "voids_across":
         return s["width"] / base["voids"]["diameter"]
     if lever == "end_transits":
         return math.inf  # auto: the settled end
     raise KeyError(lever)
+
+
+def auto_samples_per_record(case: dict) -> float:
+    """The auto output interval's samples over the record (400, or fewer where one lattice
+    transit d / c_L is longer than 1/400 of it: ``clock.auto_output_interval``)."""
+    from lsmstudy.model.clock import auto_output_interval
+    from lsmstudy.model.scene import geometry
+
+    spr = geometry(case)[1]
+    record = record_time(case)[0]
+    return record / auto_output_interval(record, spr.d, spr.c_l)
 
 
 def record_time(case: dict) -> tuple[float, float]:
