@@ -16,7 +16,13 @@ from setup_reference import (
 
 from lsmstudy.model import stability
 from lsmstudy.model.case import resolve_case
-from lsmstudy.model.microstructure import circle_sites, grain_ids, place_voids, streams
+from lsmstudy.model.microstructure import (
+    circle_sites,
+    grain_ids,
+    place_voids,
+    removed_sites,
+    streams,
+)
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run.diagnostics import VoidRims, rim_bonds, slab_flags, slab_of_rows
 from lsmstudy.run.simulation import Simulation
@@ -50,6 +56,32 @@ def test_place_voids_as_before(seed, porosity, diameter, spread):
         assert a.dtype == b.dtype, name
         np.testing.assert_array_equal(a, b, err_msg=name)
     assert new.porosity == old.porosity
+    # what scene.describe counts: the same placement, without the rims
+    removed = removed_sites(porosity, diameter, spread, n_rows, n_cols, D, streams(seed)[0])
+    assert removed == np.count_nonzero(old.removed)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_dense_placements_as_before(seed):
+    # most candidates of a dense placement are refused at their first blocked site (the
+    # placement stops looking there): the same voids, and the same refusal where the
+    # porosity cannot be reached
+    from lsmstudy.model.case import CaseError
+
+    args = (0.35 if seed < 4 else 0.48, 3 * D, 0.3 * (seed % 2), 30, 12, D)
+    try:
+        old = place_voids_reference(*args, streams(seed)[0])
+    except CaseError as exc:
+        with pytest.raises(CaseError) as new:
+            place_voids(*args, streams(seed)[0])
+        assert str(new.value) == str(exc)
+        assert seed >= 4
+        return
+    assert seed < 4
+    new = place_voids(*args, streams(seed)[0])
+    for name in ("centre_x", "centre_y", "diameter", "removed", "owner", "rim", "rim_start"):
+        np.testing.assert_array_equal(getattr(new, name), getattr(old, name), err_msg=name)
+    assert removed_sites(*args, streams(seed)[0]) == np.count_nonzero(old.removed)
 
 
 @pytest.mark.parametrize(
@@ -132,6 +164,21 @@ def test_damped_lattice_limit_as_before(rotation, zeta):
     to_dt = spr.d / spr.c_l
     new = stability._damped_limit(kt, ct, gamma, to_dt, undamped)
     assert new == damped_limit_reference(kt, ct, gamma, to_dt, undamped)
+
+
+@pytest.mark.parametrize("rotation", [True, False])
+@pytest.mark.parametrize("zeta", [0.0, 0.05])
+def test_lattice_limit_as_its_parts_gave_it(rotation, zeta):
+    # max_time_step_factor makes the matrices and omega^2 once for the undamped limit and the
+    # bisection: what lattice_frequencies and _damped_limit make them from, to the bit
+    spr = ALUMINA_SPRINGS
+    undamped = 2.0 / (float(stability.lattice_frequencies(spr, rotation).max()) * spr.d / spr.c_l)
+    want = undamped
+    if zeta:
+        kt, ct = stability._dynamical_matrices(spr, rotation, 48)
+        gamma = stability._gamma(spr, zeta)
+        want = stability._damped_limit(kt, ct, gamma, spr.d / spr.c_l, undamped)
+    assert stability.max_time_step_factor.__wrapped__(spr, rotation, zeta) == want
 
 
 @pytest.mark.parametrize("flyer", ["copper", "tungsten", "steel"])

@@ -70,13 +70,21 @@ def _neighbour_cols(r: int, c: np.ndarray, n_cols: int):
 
 def circle_sites(xc, yc, diameter, n_rows, n_cols, d):
     """Target sites whose centres lie inside a circle, wrapping in y: (rows, cols) arrays."""
+    rows, cols = [], []
+    for r, c in _circle(xc, yc, diameter, n_rows, n_cols, d):
+        rows.append(r)
+        cols.append(c)
+    return np.array(rows, np.int64), np.array(cols, np.int64)
+
+
+def _circle(xc, yc, diameter, n_rows, n_cols, d):
+    """The sites of :func:`circle_sites` one by one, (row, col), in its order."""
     h = ROW_SPACING * d
     r2 = (0.5 * diameter) ** 2
     r_lo = max(0, math.ceil((xc - 0.5 * diameter) / h))
     r_hi = min(n_rows - 1, math.floor((xc + 0.5 * diameter) / h))
     # a void holds tens of sites: plain Python beats numpy's per-call cost (the same IEEE
     # operations, in the same order, as the arrays' were)
-    rows, cols = [], []
     for r in range(r_lo, r_hi + 1):
         dx2 = (r * h - xc) ** 2
         if dx2 >= r2:
@@ -89,9 +97,7 @@ def circle_sites(xc, yc, diameter, n_rows, n_cols, d):
             # strict inside: the boundary itself stays
             dy = (c + shift) * d - yc
             if dx2 + dy * dy < r2:
-                rows.append(r)
-                cols.append(c % n_cols)
-    return np.array(rows, np.int64), np.array(cols, np.int64)
+                yield r, c % n_cols
 
 
 # lognormal sigma: 5 already spreads diameters by e^5 ~ 150 within one sigma
@@ -108,6 +114,38 @@ def place_voids(
     rng: np.random.Generator,
 ) -> Voids:
     """Random sequential addition of voids to the target porosity (within half a void)."""
+    owner, cx, cy, dia = _place(porosity, diameter, spread, n_rows, n_cols, d, rng)
+    rim, rim_start = _rims(owner, np.array(cx), np.array(cy), n_rows, n_cols, d)
+    return Voids(
+        centre_x=np.array(cx),
+        centre_y=np.array(cy),
+        diameter=np.array(dia),
+        removed=owner >= 0,
+        owner=owner,
+        rim=rim,
+        rim_start=rim_start,
+        porosity=float(np.count_nonzero(owner >= 0) / (n_rows * n_cols)),
+    )
+
+
+def removed_sites(
+    porosity: float,
+    diameter: float,
+    spread: float,
+    n_rows: int,
+    n_cols: int,
+    d: float,
+    rng: np.random.Generator,
+) -> int:
+    """The number of sites :func:`place_voids` removes: the same placement without the rims
+    (what ``scene.describe`` counts)."""
+    owner = _place(porosity, diameter, spread, n_rows, n_cols, d, rng)[0]
+    return int(np.count_nonzero(owner >= 0))
+
+
+def _place(porosity, diameter, spread, n_rows, n_cols, d, rng):
+    """:func:`place_voids`' random sequential addition: (owner [n_sites] int32; the voids'
+    centres x, y and diameters, lists)."""
     if spread > MAX_SPREAD:
         raise CaseError(
             "voids.spread",
@@ -120,6 +158,7 @@ def place_voids(
     owner = np.full((n_rows, n_cols), -1, np.int32)
     blocked = np.zeros((n_rows, n_cols), bool)
     blocked[0, :] = blocked[-1, :] = True
+    taken = memoryview(blocked.reshape(-1))  # blocked, read site by site (numpy writes it)
     mean_sites = math.pi * diameter**2 / 4 / (ROW_SPACING * d * d)
     goal = porosity * n_sites
     stop_at = goal - 0.5 * mean_sites
@@ -133,12 +172,22 @@ def place_voids(
             dv = diameter
         xc = rng.uniform(0.5 * dv, length - 0.5 * dv) if length > dv else 0.5 * length
         yc = rng.uniform(0.0, width)
-        rows, cols = circle_sites(xc, yc, dv, n_rows, n_cols, d)
+        # the candidate's sites (circle_sites) up to the first blocked one, which refuses it:
+        # the test is a conjunction of tests without side effects, so where it stops looking
+        # changes nothing (and most candidates of a dense placement stop early)
+        rows, cols = [], []
+        hit = False
+        for r, c in _circle(xc, yc, dv, n_rows, n_cols, d):
+            if taken[r * n_cols + c]:
+                hit = True
+                break
+            rows.append(r)
+            cols.append(c)
         ok = (
-            rows.size > 0
+            not hit
+            and len(rows) > 0
             and dv + 2 * d <= width
-            and not blocked[rows, cols].any()
-            and removed + rows.size <= goal + 0.5 * mean_sites
+            and removed + len(rows) <= goal + 0.5 * mean_sites
         )
         if not ok:
             rejections += 1
@@ -153,6 +202,7 @@ def place_voids(
                 )
             continue
         rejections = 0
+        rows, cols = np.array(rows, np.int64), np.array(cols, np.int64)
         v = len(cx)
         owner[rows, cols] = v
         blocked[rows, cols] = True
@@ -170,18 +220,7 @@ def place_voids(
         cx.append(xc)
         cy.append(yc)
         dia.append(dv)
-    owner = owner.ravel()
-    rim, rim_start = _rims(owner, np.array(cx), np.array(cy), n_rows, n_cols, d)
-    return Voids(
-        centre_x=np.array(cx),
-        centre_y=np.array(cy),
-        diameter=np.array(dia),
-        removed=owner >= 0,
-        owner=owner,
-        rim=rim,
-        rim_start=rim_start,
-        porosity=float(np.count_nonzero(owner >= 0) / n_sites),
-    )
+    return owner.ravel(), cx, cy, dia
 
 
 def _neighbours(rows: np.ndarray, cols: np.ndarray, n_cols: int):

@@ -29,7 +29,12 @@ from lsmstudy.model.materials import (
     resolve_material,
     springs,
 )
-from lsmstudy.model.microstructure import Microstructure, build_microstructure, place_voids, streams
+from lsmstudy.model.microstructure import (
+    Microstructure,
+    build_microstructure,
+    removed_sites,
+    streams,
+)
 from lsmstudy.model.strip import Strip, plan_strip
 
 
@@ -341,8 +346,9 @@ def describe(case: dict, check_voids: bool = True) -> dict:
     v = case["voids"]
     if check_voids and v["porosity"] > 0:
         rng = streams(case["seed"])[0]
-        voids = place_voids(v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, spr.d, rng)
-        removed = int(np.count_nonzero(voids.removed))
+        removed = removed_sites(
+            v["porosity"], v["diameter"], v["spread"], n_rows, n_cols, spr.d, rng
+        )
     strip = plan_strip(case, n_cols, spr.d)
     columns = n_cols if strip is None else strip.columns
     return {

@@ -117,12 +117,14 @@ def max_time_step_factor(
     the damped update first exceeds 1, by bisection to 1e-6 relative (the radius is computed to
     about 1e-7 near a double eigenvalue, which the tolerance covers).
     """
-    w_max = float(lattice_frequencies(springs, rotation).max())
+    kt, ct = _dynamical_matrices(springs, rotation, 48)
+    w2 = np.linalg.eigvalsh(kt)  # the matrices and omega^2 of lattice_frequencies, made once
+    w_max = float(np.sqrt(np.clip(w2, 0, None)).max())
     undamped = 2.0 / (w_max * springs.d / springs.c_l)
     if damping_ratio == 0.0:
         return undamped
-    kt, ct = _dynamical_matrices(springs, rotation, 48)
-    return _damped_limit(kt, ct, _gamma(springs, damping_ratio), springs.d / springs.c_l, undamped)
+    gamma = _gamma(springs, damping_ratio)
+    return _damped_limit(kt, ct, gamma, springs.d / springs.c_l, undamped, w2.max(axis=1))
 
 
 # the wavevectors the damped bisection tries first: those whose highest undamped frequency^2
@@ -130,7 +132,7 @@ def max_time_step_factor(
 FIRST_SHARE = 0.98
 
 
-def _damped_limit(kt, ct, gamma: float, to_dt: float, undamped: float) -> float:
+def _damped_limit(kt, ct, gamma: float, to_dt: float, undamped: float, w2=None) -> float:
     """The factor C (dt = C to_dt) at which the damped update's spectral radius first exceeds
     1, by bisection below the undamped limit to 1e-6 relative.
 
@@ -140,8 +142,10 @@ def _damped_limit(kt, ct, gamma: float, to_dt: float, undamped: float) -> float:
     (the same radii, ``_radii``), and the stable steps are all below the result, which is
     stable on all: so the result is that of the bisection on every wavevector (the radius
     falls below 1 + 1e-6 once, going down from the limit), at a fraction of its cost, which
-    the matrices' size (the strip's rows) cubes."""
-    w2 = np.linalg.eigvalsh(kt).max(axis=1)
+    the matrices' size (the strip's rows) cubes. ``w2``: the highest undamped omega^2 at
+    each wavevector, ``eigvalsh(kt).max(axis=1)``, where the caller has it."""
+    if w2 is None:
+        w2 = np.linalg.eigvalsh(kt).max(axis=1)
     sub = np.flatnonzero(w2 >= FIRST_SHARE * w2.max())
     while True:
         ks, cs = kt[sub], ct[sub]
