@@ -196,7 +196,7 @@ MaxCoreHours = Annotated[
 def _load(study_file: Path, check: bool = True, limits: Limits | None = None):
     """The study, checked (every case resolved and, with ``check``, buildable and within
     ``limits``: sizes estimated before anything is allocated)."""
-    from lsmstudy.study.cost import case_cost, physical_memory
+    from lsmstudy.study.cost import case_costs, physical_memory
     from lsmstudy.study.spec import MAX_CASES, StudyError, load_study
 
     limits = limits or Limits()
@@ -207,7 +207,7 @@ def _load(study_file: Path, check: bool = True, limits: Limits | None = None):
     except StudyError as exc:
         _fail(str(exc))
     if check:
-        hours = sum(case_cost(sz) for sz in sizes.values()) / 3600
+        hours = sum(case_costs(sizes).values()) / 3600
         if hours > limits.max_core_hours:
             _fail(
                 f"{study_file}: the study is estimated at {hours:,.0f} core-hours, more than the "
@@ -219,7 +219,7 @@ def _load(study_file: Path, check: bool = True, limits: Limits | None = None):
 def _flyer_notes(study) -> None:
     from lsmstudy.study.cost import flyer_notes
 
-    for note in flyer_notes(study.cases):
+    for note in flyer_notes(study.cases, study.flyer_key):
         typer.echo(f"note: {note}", err=True)
 
 
@@ -230,7 +230,7 @@ def _sizes(study, max_memory: float | None = None) -> dict:
     def where(c, exc):
         return StudyError(study.path, exc.key, f"{exc.message}{in_case(c.swept)}")
 
-    return describe_cases(study.cases, where, max_memory)
+    return describe_cases(study.cases, where, max_memory, study.point_key)
 
 
 PLAN_ROWS = 40  # rows of the case table before it is cut (all with --all)
@@ -258,7 +258,7 @@ def plan_command(
     max_core_hours: MaxCoreHours = None,
 ) -> None:
     """List a study's cases, their size and estimated cost, without running anything."""
-    from lsmstudy.study.cost import PLAN_RATE, case_cost, expected_steps, strip_lines
+    from lsmstudy.study.cost import PLAN_RATE, case_costs, expected_steps, strip_lines
     from lsmstudy.study.provenance import case_states
     from lsmstudy.study.spec import plural
 
@@ -269,9 +269,10 @@ def plan_command(
     head = ["case", *keys, "particles", "steps", "est. core-s", "state"]
     rows = []
     total = 0.0
+    costs = case_costs(sizes)
     for c in study.cases:
         sz = sizes[c.id]
-        cost = case_cost(sz)
+        cost = costs[c.id]
         total += cost if states[c.id] != "done" else 0.0
         if all_rows or len(rows) < PLAN_ROWS:
             rows.append(
@@ -336,9 +337,9 @@ def run_command(
 
     study, sizes = _load(study_file, limits=Limits(max_cases, max_memory, max_core_hours))
     _flyer_notes(study)
-    from lsmstudy.study.cost import case_cost
+    from lsmstudy.study.cost import case_costs
 
-    costs = {cid: case_cost(sz) for cid, sz in sizes.items()}
+    costs = case_costs(sizes)
     state, rec = ownership(study)
     if state == "foreign" and not replace:
         _fail(

@@ -175,3 +175,177 @@ def test_each_case_resolved_from_the_base_equals_resolve_case_of_the_whole_case(
     # no list shared between two cases or with the base
     a, b = s.cases[0].case["outputs"]["snapshots"], s.cases[1].case["outputs"]["snapshots"]
     assert a == b and a is not b
+
+
+# load_study's fast path (planning 10,000 cases, benchmarks/README.md): every key type swept,
+# neutral keys at their default and not, a zip across two sections, a list in the base
+MANY = EXAMPLE.split("[sweep]")[0] + (
+    "[outputs]\nsnapshots = [1e-8, 2e-8]\n"
+    "[sweep]\n"
+    '"drive.velocity" = [300.0, 500]\n'
+    '"drive.material" = ["target", "steel"]\n'  # neutral: left out of the id at its default
+    '"numerics.rotation" = [true, "auto"]\n'
+    '"numerics.end_time" = ["auto", 1e-7]\n'
+    '"numerics.strip" = ["auto", "off"]\n'  # neutral
+    '"outputs.n_probes" = [3, 5.0]\n'
+    '"sample.rear" = ["free", "trap"]\n'
+    "seed = [0, 7]\n"
+    '[[sweep.zip]]\n"voids.porosity" = [0.0, 0.1]\n"grains.size" = [0.0, 40e-6]\n'
+)
+
+
+def whole_case(s, c):
+    """The study's scene with a case's swept values set: what resolve_case resolves."""
+    import copy
+
+    whole = copy.deepcopy(s.base)
+    for k, v in c.swept.items():
+        section, _, name = k.partition(".")
+        if name:
+            whole.setdefault(section, {})[name] = v
+        else:
+            whole[k] = v
+    return whole
+
+
+def test_the_ids_of_a_sweep_are_case_id_of_each_whole_case(monkeypatch):
+    from lsmstudy.model.case import resolve_case
+
+    s = study(MANY)
+    assert len(s.cases) == 2**9
+    want = [study_mod.case_id(resolve_case(whole_case(s, c))) for c in s.cases]
+    assert [c.id for c in s.cases] == want
+
+    # made by the fast path (spec._Ids), not by case_id: the same with case_id refused
+    def refused(resolved):
+        raise AssertionError("case_id called")
+
+    monkeypatch.setattr(study_mod, "case_id", refused)
+    assert [c.id for c in study(MANY).cases] == want
+    # an id stands for its case alone: the neutral keys' default is left out, not the others
+    assert len(set(want)) == len(want)
+
+
+def firsts(keys) -> list[int]:
+    """For each item, the index of the first item of the same key: the grouping, as a list."""
+    seen = {}
+    return [seen.setdefault(k, i) for i, k in enumerate(keys)]
+
+
+@pytest.mark.parametrize(
+    "sweep,n_points",
+    [
+        (None, 2**8),  # MANY: 2 seeds a point
+        # a seed zipped with the diameter (seeds 1 and 2 of one point), 0.0 and -0.0 (equal
+        # numbers, two cases: their JSON differs)
+        (
+            '[sweep]\n"voids.porosity" = [0.0, -0.0, 0.1]\n'
+            '[[sweep.zip]]\nseed = [1, 2, 3]\n"voids.diameter" = [30e-6, 30e-6, 40e-6]\n',
+            6,
+        ),
+        (
+            '[sweep]\n"material.density" = [3900.0, 4000]\n'
+            '"sample.particle_diameter" = [10e-6, 20e-6]\nseed = {count = 2}\n',
+            4,
+        ),
+        ("[sweep]\nseed = {count = 3}\n", 1),
+    ],
+)
+def test_points_and_flyers_group_the_cases_as_their_whole_json(sweep, n_points):
+    # describe_cases and flyer_notes key each case by Study.point_key / flyer_key, made from
+    # the swept values: the same grouping as the JSON of the whole case (cost's keys)
+    from lsmstudy.study import cost
+
+    s = study(MANY if sweep is None else EXAMPLE.split("[sweep]")[0] + sweep)
+    assert s.from_sweep and all(c.point is not None for c in s.cases)
+    assert firsts(s.point_key(c) for c in s.cases) == firsts(cost.point_key(c) for c in s.cases)
+    assert firsts(s.flyer_key(c) for c in s.cases) == firsts(cost.flyer_key(c) for c in s.cases)
+    assert len({s.point_key(c) for c in s.cases}) == n_points
+
+
+def test_the_consistency_check_reads_no_seed():
+    # load_study checks a swept point's first case as a whole and not its other seeds
+    # (spec._resolve_swept's ``consistent``): that holds while the check reads no seed
+    from lsmstudy.model.case import _check_consistency, resolve_case
+
+    class NoSeed(dict):
+        def __getitem__(self, key):
+            assert key != "seed", "the consistency check reads the seed"
+            return super().__getitem__(key)
+
+        def get(self, key, default=None):
+            assert key != "seed", "the consistency check reads the seed"
+            return super().get(key, default)
+
+    s = study(MANY)
+    for c in s.cases[:: 2**4]:
+        _check_consistency(NoSeed(c.case))
+    piston = resolve_case({"drive": {"kind": "piston"}, "fracture": {"criterion": "strain"}})
+    _check_consistency(NoSeed(piston))
+
+
+PLAN = """
+[study]
+name = "plan-small"
+[sample]
+length = 200e-6
+width = 100e-6
+particle_diameter = 10e-6
+[drive]
+kind = "flyer"
+thickness = 20e-6
+[voids]
+diameter = 20e-6
+[sweep]
+"voids.porosity" = { start = 0.0, stop = 0.3, num = 4 }
+"drive.material" = ["target", "copper"]
+seed = { count = 3 }
+[outputs]
+n_probes = 3
+"""
+
+
+@pytest.mark.parametrize("args", [[], ["--all"]])
+def test_plan_prints_what_the_paths_before_the_fast_ones_printed(tmp_path, monkeypatch, args):
+    # the plan of benchmarks/plan-10k.toml's kind, with load_study's, describe_cases',
+    # flyer_notes' and the voids' fast paths, then with the paths they replace: the same text
+    import numpy as np
+    from typer.testing import CliRunner
+
+    from lsmstudy.cli import app
+    from lsmstudy.model import scene
+    from lsmstudy.model.microstructure import place_voids
+    from lsmstudy.study import cost
+
+    path = tmp_path / "plan.toml"
+    path.write_text(PLAN)
+
+    def plan():
+        out = CliRunner().invoke(app, ["plan", str(path), *args])
+        assert out.exit_code == 0, out.output
+        return out.stdout, out.stderr
+
+    fast = plan()
+    assert "24 cases" in fast[0] and "note: flyer copper" in fast[1]
+
+    resolve = study_mod._resolve_swept
+
+    class Ids:  # case_id of the whole resolved case
+        def __init__(self, base, factors):
+            pass
+
+        def __call__(self, resolved, combo):
+            return study_mod.case_id(resolved)
+
+    def removed_sites(*args):
+        return int(np.count_nonzero(place_voids(*args).removed))
+
+    monkeypatch.setattr(study_mod, "_Ids", Ids)
+    monkeypatch.setattr(study_mod, "_resolve_swept", lambda base, swept, nested, **_: resolve(
+        base, swept))  # fmt: skip
+    monkeypatch.setattr(study_mod.Study, "point_key", lambda self, c: cost.point_key(c))
+    monkeypatch.setattr(study_mod.Study, "flyer_key", lambda self, c: cost.flyer_key(c))
+    monkeypatch.setattr(scene, "removed_sites", removed_sites)
+    monkeypatch.setattr(cost, "case_costs", lambda sizes: {
+        cid: cost.case_cost(sz) for cid, sz in sizes.items()})  # fmt: skip
+    assert plan() == fast

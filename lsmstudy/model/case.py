@@ -553,18 +553,19 @@ FLYER_KEYS = ("density", "youngs_modulus", "poisson_ratio")
 def case_identity(resolved: dict[str, Any]) -> dict[str, Any]:
     """What a case's id hashes: the resolved case without the ``neutral`` keys that are at
     their default (keys added later whose default is what ran before they existed)."""
-    out = {}
-    for section, value in resolved.items():
-        params = SCHEMA.get(section)
-        if params is None or not isinstance(value, dict):
-            out[section] = value
-            continue
-        out[section] = {
-            k: v
-            for k, v in value.items()
-            if not (k in params and params[k].neutral and v == params[k].default)
-        }
-    return out
+    return {section: section_identity(section, value) for section, value in resolved.items()}
+
+
+def section_identity(section: str, value: Any) -> Any:
+    """One section of :func:`case_identity` (a top-level value such as ``seed`` as it is)."""
+    params = SCHEMA.get(section)
+    if params is None or not isinstance(value, dict):
+        return value
+    return {
+        k: v
+        for k, v in value.items()
+        if not (k in params and params[k].neutral and v == params[k].default)
+    }
 
 
 def foreign_flyer(case: dict[str, Any]) -> bool:
@@ -594,22 +595,31 @@ def _check_drive_material(c: dict[str, Any]) -> None:
         )
 
 
+# the lengths checked against the sample's size (unit slips), in SCHEMA's order: the first one
+# too large is the one named. Listed once: the check runs for each of a study's cases
+LENGTH_KEYS = tuple(
+    (section, key)
+    for section, params in SCHEMA.items()
+    for key, p in params.items()
+    if p.length and key != "particle_diameter"
+)
+
+
 def _check_consistency(c: dict[str, Any]) -> None:
     s = c["sample"]
     d = s["particle_diameter"]
     size = max(s["length"], s["width"])
     # unit slips first: a length far above the sample itself
-    for section, params in SCHEMA.items():
-        for key, p in params.items():
-            v = c[section][key]
-            if p.length and isinstance(v, float) and v > 0 and key != "particle_diameter":
-                limit = 1.0 if section == "sample" else 10 * size
-                if v > limit:
-                    raise CaseError(
-                        f"{section}.{key}",
-                        f"{v:g} m is larger than the whole "
-                        f"scene allows ({limit:g} m){_unit_hint(v, limit)}",
-                    )
+    for section, key in LENGTH_KEYS:
+        v = c[section][key]
+        if isinstance(v, float) and v > 0:
+            limit = 1.0 if section == "sample" else 10 * size
+            if v > limit:
+                raise CaseError(
+                    f"{section}.{key}",
+                    f"{v:g} m is larger than the whole "
+                    f"scene allows ({limit:g} m){_unit_hint(v, limit)}",
+                )
     if d > 0.25 * s["length"]:
         raise CaseError(
             "sample.particle_diameter",

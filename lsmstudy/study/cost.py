@@ -44,6 +44,18 @@ def case_cost(size: dict) -> float:
     return size.get("run_sites", size["n_sites"]) * expected_steps(size) / PLAN_RATE
 
 
+def case_costs(sizes: dict) -> dict:
+    """{case id: :func:`case_cost`} of :func:`describe_cases`' sizes, each size costed once
+    (a swept point's cases share theirs: the same dict)."""
+    memo, out = {}, {}
+    for cid, size in sizes.items():
+        cost = memo.get(id(size))  # every size is alive in ``sizes``: no id is reused
+        if cost is None:
+            cost = memo[id(size)] = case_cost(size)
+        out[cid] = cost
+    return out
+
+
 def strip_lines(sizes: dict) -> list[str]:
     """What the narrowest periodic strip saves a study, for ``plan`` (no line where no case
     runs on one). ``sizes``: {case id: ``model.scene.describe``}."""
@@ -93,25 +105,38 @@ def physical_memory() -> float:
         return 16.0 * 2**30
 
 
-def describe_cases(cases, where, max_memory: float | None = None) -> dict:
+def point_key(case) -> str:
+    """A case's swept point: the JSON of its parameters but the seed."""
+    return json.dumps({k: v for k, v in case.case.items() if k != "seed"}, sort_keys=True)
+
+
+def flyer_key(case) -> str:
+    """What a case's flyer note is made of: the JSON of its drive, material and d."""
+    c = case.case
+    return json.dumps([c["drive"], c["material"], c["sample"]["particle_diameter"]], sort_keys=True)
+
+
+def describe_cases(cases, where, max_memory: float | None = None, key=point_key) -> dict:
     """{case id: scene.describe(case)}, described once per swept point.
 
     The seeds of a point share the lattice and the clock, and their voids differ only by
     chance, so each point's first seed places its voids (which checks that the porosity can be
     reached) and stands for the particle count of the others. A seed that cannot reach it fails
     alone in the run. ``where(case, exc)`` turns a CaseError into the caller's error.
+    ``key(case)``: equal exactly where :func:`point_key` is (``spec.Study.point_key``: the
+    same, cheaper).
     """
     from lsmstudy.model.case import CaseError
     from lsmstudy.model.scene import describe
 
     sizes, memo = {}, {}
     for c in cases:
-        key = json.dumps({k: v for k, v in c.case.items() if k != "seed"}, sort_keys=True)
+        point = key(c)
         try:
-            if key not in memo:
+            if point not in memo:
                 if max_memory is not None:  # the size first, before voids allocate anything
                     _check_memory(c.case, describe(c.case, check_voids=False), max_memory)
-                memo[key] = describe(c.case)
+                memo[point] = describe(c.case)
         except CaseError as exc:
             raise where(c, exc) from None
         except (ArithmeticError, ValueError) as exc:  # numbers the model cannot compute with
@@ -123,7 +148,7 @@ def describe_cases(cases, where, max_memory: float | None = None) -> dict:
                     "outside what the model takes (a unit slip?)",
                 ),
             ) from None
-        sizes[c.id] = memo[key]
+        sizes[c.id] = memo[point]
     return sizes
 
 
@@ -140,20 +165,18 @@ def _check_memory(case: dict, size: dict, limit: float) -> None:
         )
 
 
-def flyer_notes(cases) -> list[str]:
+def flyer_notes(cases, key=flyer_key) -> list[str]:
     """One line per distinct flyer of another material: what the lattice made of it (each
-    distinct drive and material built once: a study may hold many thousand cases)."""
+    distinct drive and material built once: a study may hold many thousand cases).
+    ``key(case)``: equal exactly where :func:`flyer_key` is."""
     from lsmstudy.model.scene import flyer_note
 
     seen, said = set(), []
     for c in cases:
-        key = json.dumps(
-            [c.case["drive"], c.case["material"], c.case["sample"]["particle_diameter"]],
-            sort_keys=True,
-        )
-        if key in seen:
+        flyer = key(c)
+        if flyer in seen:
             continue
-        seen.add(key)
+        seen.add(flyer)
         note = flyer_note(c.case)
         if note and note not in said:
             said.append(note)

@@ -19,6 +19,7 @@ one factor), in file order, the last factor varying fastest. See docs/study-file
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -40,6 +41,7 @@ from lsmstudy.model.case import (
     nearest,
     param,
     resolve_case,
+    section_identity,
 )
 from lsmstudy.model.case import _check_consistency as check_consistency
 
@@ -88,6 +90,9 @@ class Case:
     index: int
     case: dict  # resolved
     swept: dict  # dotted key -> value
+    #: load_study's: the JSON of the swept values but the seed, equal exactly where
+    #: ``cost.point_key`` is (``Study.point_key``); None: not made
+    point: str | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass
@@ -99,6 +104,9 @@ class Study:
     base: dict  # the scene sections as given
     factors: list  # [[key, ...], values: list of tuples]
     cases: list = field(default_factory=list)
+    #: load_study's: every case is the base case with its swept values set, so two cases have
+    #: the same parameters where their swept values are the same (``point_key``, ``flyer_key``)
+    from_sweep: bool = False
 
     @property
     def swept_keys(self) -> list[str]:
@@ -113,6 +121,34 @@ class Study:
 
     def failed_file(self, case_id: str) -> Path:
         return self.cases_dir / f"{case_id}.failed.json"
+
+    def point_key(self, case: Case) -> str:
+        """``cost.point_key`` (equal where two cases' parameters but the seed have the same
+        JSON), or a key equal exactly where it is: ``case.point``, where the cases are a
+        sweep's (``from_sweep``: the rest is the base's in every case, and a resolved swept
+        value is the swept value itself, ``check_value`` of a checked value being that value).
+        """
+        if case.point is not None:
+            return case.point
+        from lsmstudy.study import cost
+
+        return cost.point_key(case)
+
+    def flyer_key(self, case: Case) -> str:
+        """``cost.flyer_key`` (the drive, material and particle diameter), or a key equal
+        exactly where it is: from the swept values among them, where the cases are a sweep's
+        (one key for all where none is swept)."""
+        if not self.from_sweep:
+            from lsmstudy.study import cost
+
+            return cost.flyer_key(case)
+        keys = self._flyer_swept
+        return json.dumps([case.swept[k] for k in keys]) if keys else ""
+
+    @functools.cached_property
+    def _flyer_swept(self) -> list[str]:
+        d = "sample.particle_diameter"
+        return [k for k in self.swept_keys if k.startswith(("drive.", "material.")) or k == d]
 
 
 def case_id(resolved: dict) -> str:
@@ -225,32 +261,116 @@ def parse_sweep(path, sweep: Any, max_cases: int = 100_000) -> list:
     return factors
 
 
-def _resolve_swept(base: dict, swept: dict) -> dict | None:
+def _nested(base: dict) -> list[tuple[str, str]]:
+    """(section, key) of a resolved case's lists and tables (``outputs.snapshots``)."""
+    return [
+        (section, k)
+        for section, value in base.items()
+        if isinstance(value, dict)
+        for k, v in value.items()
+        if isinstance(v, list | dict)
+    ]
+
+
+def _resolve_swept(
+    base: dict,
+    swept: dict,
+    nested: list | None = None,
+    checked: bool = False,
+    consistent: bool = False,
+) -> dict | None:
     """``resolve_case`` of the base case with the swept values set, from the base's resolved
     case: each key is checked on its own (``check_value``), so only the swept keys are checked
     again, then the case as a whole (``check_consistency``). The same dict as
     ``resolve_case`` (tests/test_study.py); planning 10,000 cases no longer checks every key
-    of every case. None where a swept key is not a plain key (the full path then runs)."""
+    of every case. None where a swept key is not a plain key (the full path then runs).
+
+    Where the caller resolves many cases from one base (``load_study``): ``nested`` is
+    ``_nested(base)``; ``checked``, the swept values are ``check_value``'s own (``parse_sweep``
+    made them so, and checking a checked value gives it back); ``consistent``, a case of the
+    same values but the seed has passed ``check_consistency``, which reads no seed
+    (tests/test_study.py)."""
+    if nested is None:
+        nested = _nested(base)
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in base.items()}
     for key, value in swept.items():
+        section, dot, name = key.partition(".")
+        if checked:  # a plain key (parse_sweep checked it) of a section of the base
+            if dot:
+                out[section][name] = _copy(value)
+            else:
+                out[key] = _copy(value)
+            continue
         try:
             p = param(key)
         except CaseError:
             return None
-        if "." in key:
-            section, name = key.split(".", 1)
+        if dot:
             if not isinstance(out.get(section), dict):
                 return None
-            out[section] = dict(out[section])
-            out[section][name] = check_value(key, p, copy.deepcopy(value))
+            out[section][name] = check_value(key, p, _copy(value))
         else:
-            out[key] = check_value(key, p, copy.deepcopy(value))
-    for value in out.values():  # no list or table shared between two cases
-        if isinstance(value, dict):
-            for k in [k for k, v in value.items() if isinstance(v, list | dict)]:
-                value[k] = copy.deepcopy(value[k])
-    check_consistency(out)
+            out[key] = check_value(key, p, _copy(value))
+    for section, k in nested:  # no list or table shared between two cases
+        value = out[section][k]
+        if isinstance(value, list | dict):
+            out[section][k] = copy.deepcopy(value)
+    if not consistent:
+        check_consistency(out)
     return out
+
+
+def _copy(value: Any) -> Any:
+    """``copy.deepcopy``, which returns a number, a string or None as it is, without its cost."""
+    return value if type(value) in _ATOMS else copy.deepcopy(value)
+
+
+_ATOMS = {float, int, str, bool, type(None)}
+
+
+class _Ids:
+    """:func:`case_id` of the cases of a sweep resolved from one base case: the text hashed is
+    the same, character for character (``json.dumps`` of a dict with ``sort_keys`` and the
+    default separators is its sorted items' ``"key": value`` joined by ", "), so the id is
+    (tests/test_study.py), made of parts: the JSON of each section the sweep leaves alone is
+    the base's, made once; that of a swept section is made once per combination of the values
+    of the factors that set its keys (``combo``: each factor's value index)."""
+
+    def __init__(self, base: dict, factors: list):
+        ident = case_identity(base)
+        setters = {}  # section: the indices of the factors that set its keys
+        for f, (keys, _) in enumerate(factors):
+            for k in keys:
+                setters.setdefault(k.split(".", 1)[0], set()).add(f)
+        # the text: the fixed runs between the swept sections, each joined once
+        self.fixed, self.swept, run = [], [], ['{"case": {']
+        for n, s in enumerate(sorted(ident)):
+            sep = ", " if n else ""
+            if s not in setters:
+                run.append(f"{sep}{json.dumps(s)}: {json.dumps(ident[s], sort_keys=True)}")
+                continue
+            run.append(f"{sep}{json.dumps(s)}: ")
+            self.fixed.append("".join(run))
+            self.swept.append((s, tuple(sorted(setters[s])), {}))
+            run = []
+        run.append("}, " + json.dumps("model") + ": " + json.dumps(MODEL_VERSION) + "}")
+        self.fixed.append("".join(run))
+        # the text is ASCII (json.dumps escapes the rest): its first run is hashed once
+        self.head = hashlib.sha256(self.fixed[0].encode())
+        self.rest = list(zip(self.swept, self.fixed[1:], strict=True))
+
+    def __call__(self, resolved: dict, combo: tuple) -> str:
+        """The id of ``_resolve_swept(base, swept)``, ``swept`` the values at ``combo``."""
+        parts = []
+        for (s, setters, known), after in self.rest:
+            at = tuple([combo[f] for f in setters])
+            text = known.get(at)
+            if text is None:
+                text = known[at] = json.dumps(section_identity(s, resolved[s]), sort_keys=True)
+            parts += (text, after)
+        h = self.head.copy()
+        h.update("".join(parts).encode())
+        return h.hexdigest()[:12]
 
 
 def _set(case: dict, key: str, value: Any) -> None:
@@ -290,11 +410,14 @@ def _hint(key: str) -> str:
     return ""
 
 
-def _check_materials(path, cases) -> None:
+def _check_materials(path, cases, swept_keys: list | None = None) -> None:
     """Build each distinct material once, so that a bad preset or a Poisson's ratio the
-    lattice cannot represent is a message here, not a traceback in a worker."""
+    lattice cannot represent is a message here, not a traceback in a worker. ``swept_keys``:
+    the cases are a sweep's (``Study.from_sweep``), with these keys swept."""
     from lsmstudy.model.materials import MaterialError, resolve_material, springs
 
+    if swept_keys is not None and not any(k.startswith("material.") for k in swept_keys):
+        cases = cases[:1]  # every case's material is the base's: the first stands for all
     seen = set()
     for c in cases:
         mat = c.case["material"]
@@ -411,25 +534,46 @@ def load_study(path: str | Path, text: str | None = None, max_cases: int = MAX_C
     except CaseError as exc:
         if not any(k == exc.key for k in study.swept_keys):
             raise StudyError(path, exc.key, exc.message + _hint(exc.key)) from None
+    study.from_sweep = True
     ids = {}
-    for index, combo in enumerate(itertools.product(*[vals for _, vals in factors])):
+    # the base's parts made once (planning 10,000 cases: benchmarks/README.md)
+    nested = _nested(base) if base is not None else None
+    fast_id = _Ids(base, factors) if base is not None else None
+    # the factors that set a key but the seed; the JSON of their values at each combination of
+    # their indices, which names a swept point (Case.point) and whose first case was checked
+    # as a whole (check_consistency): the point's other cases differ from it by their seed
+    setters = [f for f, (keys, _) in enumerate(factors) if any(k != "seed" for k in keys)]
+    points = {}
+    columns = [[dict(zip(keys, v, strict=True)) for v in vals] for keys, vals in factors]
+    for index, combo in enumerate(itertools.product(*[range(len(vals)) for _, vals in factors])):
         swept = {}
-        for (keys, _), values in zip(factors, combo, strict=True):
-            for k, v in zip(keys, values, strict=True):
-                swept[k] = v
+        for column, i in zip(columns, combo, strict=True):
+            swept.update(column[i])
+        at = tuple([combo[f] for f in setters])
         try:
-            resolved = _resolve_swept(base, swept) if base is not None else None
+            resolved = (
+                _resolve_swept(base, swept, nested, checked=True, consistent=at in points)
+                if base is not None
+                else None
+            )
             if resolved is None:
                 case = copy.deepcopy(data)
                 for k, v in swept.items():
                     _set(case, k, v)
                 resolved = resolve_case(case)
+                cid = case_id(resolved)
+            else:
+                cid = fast_id(resolved, combo)
         except CaseError as exc:
             raise StudyError(path, exc.key, f"{exc.message}{in_case(swept)}") from None
-        cid = case_id(resolved)
+        point = points.get(at)
+        if point is None:
+            point = points[at] = json.dumps(
+                {k: v for k, v in swept.items() if k != "seed"}, sort_keys=True
+            )
         if cid in ids:
             raise StudyError(path, "sweep", f"cases {ids[cid]} and {index} are the same case")
         ids[cid] = index
-        study.cases.append(Case(cid, index, resolved, swept))
-    _check_materials(path, study.cases)
+        study.cases.append(Case(cid, index, resolved, swept, point))
+    _check_materials(path, study.cases, study.swept_keys)
     return study
