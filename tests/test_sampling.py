@@ -96,3 +96,16 @@ def test_the_study_files_interval_samples_the_whole_run(monkeypatch):
     if expected[-1] != last:
         expected.append(last)
     assert steps.tolist() == expected
+
+
+def test_the_report_finds_where_a_runs_samples_thin_out(monkeypatch):
+    from lsmstudy.analysis.report import sparse_from
+
+    assert sparse_from(np.arange(50.0)) == 49  # uniform: drawn as one line
+    t = np.concatenate([np.arange(0.0, 30.0), [29.5], 29.5 + 8.0 * np.arange(1, 6)])
+    assert sparse_from(t) == 30  # the record's last sample (a short gap), then the checks
+    # an auto run's own samples: the record's end, then the checks
+    _, steps, _, _ = sample_steps(TINY, True, monkeypatch)
+    sc = scene(TINY)
+    n_record = math.ceil(sc.end_time / sc.dt - 1e-9)
+    assert steps[sparse_from(steps.astype(float))] == n_record

@@ -177,6 +177,17 @@ def _seed_legend(ax, seeds: list, kind: str, extra=()) -> None:
         ax.add_artist(leg)
 
 
+def sparse_from(t: np.ndarray) -> int:
+    """The index of the last sample before a record's samples thin out: the first gap wider than
+    1.5 times the first gaps' median (the end of the free-surface record of an auto run, which
+    samples only its end-state checks after it); the last index where they never do."""
+    gaps = np.diff(t)
+    if gaps.size < 2:
+        return t.size - 1
+    wide = np.flatnonzero(gaps > 1.5 * np.median(gaps[: max(2, gaps.size // 4)]))
+    return int(wide[0]) if wide.size else t.size - 1
+
+
 def plot_histories(ds, layout, out, formats, plt) -> Figure:
     """Free-surface velocity histories: a panel per x and facet value, a colour per hue."""
     fig_doc = Figure(
@@ -185,7 +196,9 @@ def plot_histories(ds, layout, out, formats, plt) -> Figure:
         "one panel per "
         + (" and ".join(_pretty(n) for n in [layout.x, *layout.facets] if n) or "study")
         + (f", one colour per {_pretty(layout.hue)}" if layout.hue else "")
-        + ", one line style per seed (each run drawn, nothing averaged).",
+        + ", one line style per seed (each run drawn, nothing averaged). Where a run's samples "
+        "thin out (after the free-surface record of an auto run: only its end-state checks) "
+        "they are drawn as dots, joined thin.",
     )
     ok = ds["status"].values.astype(str) == "ok"
     panels = [{layout.x: v, **f} for v in levels(ds, layout.x) for f in facet_points(ds, layout)]
@@ -209,14 +222,12 @@ def plot_histories(ds, layout, out, formats, plt) -> Figure:
                 label = point_label(ds, layout, layout.hue, h) if layout.hue and k == 0 else None
                 v = ds["free_surface_velocity"].isel(case=i).values
                 own = np.isfinite(v)  # the case's own samples: the shared axis is NaN elsewhere
-                ax.plot(
-                    t[own],
-                    v[own],
-                    color=colour,
-                    lw=1.0,
-                    ls=SEED_STYLES[all_seeds.index(s) % 6],
-                    label=label,
-                )
+                tt, vv = t[own], v[own]
+                k = sparse_from(tt)
+                style = SEED_STYLES[all_seeds.index(s) % 6]
+                ax.plot(tt[: k + 1], vv[: k + 1], color=colour, lw=1.0, ls=style, label=label)
+                if k + 1 < tt.size:  # the settling's samples: a straight line would be no record
+                    ax.plot(tt[k:], vv[k:], color=colour, lw=0.5, ls=style, marker=".", ms=3)
         ax.set_title(_panel_title(ds, layout, point), fontsize=9)
         ax.set_xlabel("time since impact (ns)")
         ax.grid(alpha=0.3)
