@@ -181,3 +181,11 @@ def test_pullback_and_spall_strength_from_the_free_surface_record():
     assert math.isnan(unbroken[0]) and unbroken[2] == "no broken bonds at a spall plane"
     piston = pullback(t, rise - dip, rho_cl, 0.0, True)
     assert math.isnan(piston[0]) and "piston" in piston[2]
+    # an auto run samples only its checks after the record (issue 22): a pullback that ends
+    # there, or a plateau that comes there, is not measured from those samples
+    record = rise - dip + ringing
+    assert pullback(t, record, rho_cl, plateau, True, dense_until=9e-7)[0] == du
+    late = pullback(t, record, rho_cl, plateau, True, dense_until=5.2e-7)
+    assert math.isnan(late[0]) and "pullback ends after the free-surface record" in late[2]
+    early = pullback(t, record, rho_cl, plateau, True, dense_until=3e-7)
+    assert math.isnan(early[0]) and "plateau comes after the free-surface record" in early[2]

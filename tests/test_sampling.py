@@ -31,7 +31,14 @@ def test_the_interval_is_a_400th_of_the_record_but_never_below_one_transit():
     transit = tiny.springs.d / tiny.springs.c_l
     record = record_duration(tiny.length, tiny.flyer_length, tiny.springs.c_l)
     assert record < 400 * transit  # some 72 transits: the floor holds
-    assert tiny.output_interval == pytest.approx(transit, rel=1e-12)
+    # in whole steps, not short of a transit (at C = 0.1 dt is a little under 0.1 transit)
+    steps = math.ceil(transit / tiny.dt - 0.02)
+    assert tiny.output_interval == pytest.approx(steps * tiny.dt, rel=1e-12)
+    assert steps == 10 and tiny.output_interval > 0.99 * transit
+    for c in (0.3, 0.4):  # round() would sample every 3 and 2 steps: 0.9 and 0.8 transit
+        coarse = scene({**TINY, "numerics": {"time_step_factor": c}})
+        n = round(coarse.output_interval / coarse.dt)
+        assert n == {0.3: 4, 0.4: 3}[c] and n * coarse.dt >= transit * (1 - 0.02 * c)
     assert tiny.sparse_settling
     # a long scene: its record is over 400 transits, 1/400 of it is the interval
     long = {
@@ -51,7 +58,8 @@ def test_the_interval_is_a_400th_of_the_record_but_never_below_one_transit():
     assert given.output_interval == pytest.approx(0.3 * transit)
     assert not given.sparse_settling
     ended = scene({**TINY, "numerics": {"end_time": 50e-9}})
-    assert ended.output_interval == pytest.approx(max(50e-9 / 400, transit))
+    assert 50e-9 / 400 < transit  # the floor: in whole steps of this run's dt
+    assert ended.output_interval == pytest.approx(math.ceil(transit / ended.dt - 0.02) * ended.dt)
     assert not ended.sparse_settling
 
 

@@ -259,6 +259,12 @@ def spall_case(plan, e_n, e_s, velocity: float, d: float | None = None) -> dict:
     case["drive"] = {
         "kind": "flyer", "velocity": float(velocity), "thickness": SPALL_FLYER * d_ref
     }  # fmt: skip
+    # the pullback's dip depends on when, within a lattice transit, a row breaks: sampled every
+    # 1/400 of the record, as the fit (docs/calibration.md) was made, not at the auto interval's
+    # floor of one transit (issue 22), over the whole run
+    from lsmstudy.analysis.converge.plan import record_time
+
+    case.setdefault("outputs", {})["output_interval"] = record_time(resolve_case(case))[0] / 400
     return case
 
 

@@ -223,11 +223,11 @@ def plot_histories(ds, layout, out, formats, plt) -> Figure:
                 v = ds["free_surface_velocity"].isel(case=i).values
                 own = np.isfinite(v)  # the case's own samples: the shared axis is NaN elsewhere
                 tt, vv = t[own], v[own]
-                k = sparse_from(tt)
+                j = sparse_from(tt)
                 style = SEED_STYLES[all_seeds.index(s) % 6]
-                ax.plot(tt[: k + 1], vv[: k + 1], color=colour, lw=1.0, ls=style, label=label)
-                if k + 1 < tt.size:  # the settling's samples: a straight line would be no record
-                    ax.plot(tt[k:], vv[k:], color=colour, lw=0.5, ls=style, marker=".", ms=3)
+                ax.plot(tt[: j + 1], vv[: j + 1], color=colour, lw=1.0, ls=style, label=label)
+                if j + 1 < tt.size:  # the settling's samples: a straight line would be no record
+                    ax.plot(tt[j:], vv[j:], color=colour, lw=0.5, ls=style, marker=".", ms=3)
         ax.set_title(_panel_title(ds, layout, point), fontsize=9)
         ax.set_xlabel("time since impact (ns)")
         ax.grid(alpha=0.3)

@@ -120,6 +120,8 @@ def clock(
     sparse = out_dt == AUTO and auto_end
     if out_dt == AUTO:
         out_dt = auto_output_interval(record if auto_end else end_time, spr.d, spr.c_l)
+        if out_dt == spr.d / spr.c_l:  # the floor in whole steps, none short of it by 2 % of
+            out_dt = math.ceil(out_dt / dt - 0.02) * dt  # a step (the run rounds to steps)
     return Clock(
         dt=dt,
         max_time_step_factor=c_max,

@@ -53,6 +53,7 @@ def pullback(
     rho_cl: float,
     plateau_duration: float,
     spall_plane: bool,
+    dense_until: float = math.inf,
 ) -> tuple[float, float, str]:
     """(pullback_velocity du, spall_strength rho c_L du / 2, why) from a free-surface record.
 
@@ -65,7 +66,9 @@ def pullback(
     first local minimum that a rebound ends: a rise above the running minimum by a quarter of
     the drop, and by at least delta. du = u0 - that minimum. It counts only where there is such
     a rebound and ``spall_plane`` (broken bonds at a spall plane); otherwise du is NaN and
-    ``why`` says why.
+    ``why`` says why. ``dense_until``: the time after which the record is sampled only at the
+    end-state checks (an auto run's settling, issue 22); a plateau or a pullback that reaches
+    past it is not measured from such samples (NaN, and why).
     """
     nan = float("nan")
     if plateau_duration <= 0:
@@ -75,6 +78,9 @@ def pullback(
     i_a = int(np.argmax(fsv >= 0.5 * float(np.max(fsv))))
     t_a = time[i_a]
     mid = (time >= t_a + 0.2 * plateau_duration) & (time <= t_a + 0.7 * plateau_duration)
+    coarse = "after the free-surface record, where the run samples only its end-state checks"
+    if t_a + 0.7 * plateau_duration > dense_until:
+        return nan, nan, f"the plateau comes {coarse} (set outputs.output_interval to sample it)"
     if np.count_nonzero(mid) < 3:
         return nan, nan, "no plateau: the record is too short or too coarse"
     u0 = float(np.median(fsv[mid]))
@@ -92,6 +98,8 @@ def pullback(
         elif v > low + max(0.25 * (u0 - low), delta):
             rebound = True
             break
+    if rebound and time[i] > dense_until:
+        return nan, nan, f"the pullback ends {coarse} (set outputs.output_interval to sample it)"
     if not rebound:
         return nan, nan, "no spall rebound in the free-surface record"
     if not spall_plane:

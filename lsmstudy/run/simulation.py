@@ -363,6 +363,7 @@ class Simulation:
             sc.material.density * sc.springs.c_l,
             2 * sc.flyer_length / sc.flyer_springs.c_l,
             spall_plane(final),
+            n_min * dt if sparse else math.inf,
         )
         wall = _time.perf_counter() - t_start
         n_present = int(np.count_nonzero(sc.present))

@@ -120,12 +120,15 @@ def base_level(lever: str, base: dict, spr=None) -> float:
 def auto_samples_per_record(case: dict) -> float:
     """The auto output interval's samples over the record (400, or fewer where one lattice
     transit d / c_L is longer than 1/400 of it: ``clock.auto_output_interval``)."""
-    from lsmstudy.model.clock import auto_output_interval
+    from lsmstudy.model.clock import SAMPLES_PER_RECORD, auto_output_interval
     from lsmstudy.model.scene import geometry
 
     spr = geometry(case)[1]
     record = record_time(case)[0]
-    return record / auto_output_interval(record, spr.d, spr.c_l)
+    interval = auto_output_interval(record, spr.d, spr.c_l)
+    if interval == record / SAMPLES_PER_RECORD:  # no floor: the level itself, not x / (x / 400)
+        return float(SAMPLES_PER_RECORD)
+    return record / interval
 
 
 def record_time(case: dict) -> tuple[float, float]:
