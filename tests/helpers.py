@@ -189,6 +189,16 @@ def custom_simulation(
     return Simulation(scene)
 
 
+#: the tiny cases of benchmarks/study.py --many: an auto end (settled), contacts, fracture
+TINY = {
+    "sample": {"length": 0.3e-3, "width": 0.1e-3, "particle_diameter": 10e-6},
+    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 400.0},
+    "voids": {"porosity": 0.1, "diameter": 30e-6},
+    "outputs": {"n_probes": 1},
+    "seed": 5,
+}
+
+
 #: a porous case crushed by its flyer (91 % of bonds broken): the pair buffers grow inside the
 #: loop, friction and rotation act, three probes (tests/test_parallel.py, test_compiled_samples)
 CRUSHED = {

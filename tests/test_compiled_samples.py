@@ -4,7 +4,7 @@ and fail a case where the Python samples fail it, with the same message at the s
 
 import numpy as np
 import pytest
-from helpers import CRUSHED, TIMING
+from helpers import CRUSHED, TIMING, TINY
 
 import lsmstudy
 from lsmstudy.model.case import resolve_case
@@ -13,13 +13,6 @@ from lsmstudy.run import recorder
 from lsmstudy.run.simulation import GUARD_EVERY, Simulation
 from lsmstudy.run.validity import ModelValidityError
 
-TINY = {
-    "sample": {"length": 0.3e-3, "width": 0.1e-3, "particle_diameter": 10e-6},
-    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 400.0},
-    "voids": {"porosity": 0.1, "diameter": 30e-6},
-    "outputs": {"n_probes": 1},
-    "seed": 5,
-}
 CASES = {
     # the tiny cases of benchmarks/study.py --many: auto end (settled), contacts, fracture
     "tiny porous flyer": TINY,

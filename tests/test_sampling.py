@@ -6,20 +6,13 @@ import math
 
 import numpy as np
 import pytest
+from helpers import TINY
 
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.clock import auto_output_interval, record_duration
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run import recorder
 from lsmstudy.run.simulation import Simulation
-
-TINY = {
-    "sample": {"length": 0.3e-3, "width": 0.1e-3, "particle_diameter": 10e-6},
-    "drive": {"kind": "flyer", "thickness": 0.1e-3, "velocity": 400.0},
-    "voids": {"porosity": 0.1, "diameter": 30e-6},
-    "outputs": {"n_probes": 1},
-    "seed": 5,
-}
 
 
 def scene(case):
