@@ -1,4 +1,4 @@
-"""The narrow-lattice path (issue 22, item 2): a narrow lattice against a wide one, one thread.
+"""A narrow lattice against a wide one, one thread (issue 22, item 2: the narrow-lattice path).
 
 Prints, on one thread, the time loop's particle-steps per second of two lattices of the same
 160,000 particles and physics (``kernel.py``'s scene: elastic, a piston and a pulse, undamped):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lsmstudy.kernels.state import FUSE_COLS, N_ACC, Books, Constants, Particles, Slots
+from lsmstudy.kernels.state import N_ACC, Books, Constants, Particles, Slots
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.materials import PRESETS, springs
 from lsmstudy.model.scene import assemble_scene
@@ -89,7 +89,6 @@ def slots(lat, state, e_break=None):
         np.broadcast_to(np.asarray(limit, float), (lat.n_slots,)).copy(),
         np.full(lat.n_slots, -1, np.int64),
         np.zeros(lat.n_slots),
-        FUSE_COLS,
     )
 
 
@@ -211,21 +210,6 @@ CRUSHED = {
     "outputs": {"n_probes": 3},
     "seed": 3,
 }
-
-
-def assert_same(a, b) -> None:
-    """Two datasets of a case are the same to the bit, but for their timings."""
-    assert set(a.variables) == set(b.variables)
-    for name in a.variables:
-        if name in TIMING:
-            continue
-        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
-        assert x.dtype == y.dtype and x.shape == y.shape, name
-        assert np.array_equal(x, y, equal_nan=True), name
-    keys = {k for k in a.attrs if not k.startswith("run_")}
-    assert keys == {k for k in b.attrs if not k.startswith("run_")}
-    for key in keys:
-        assert np.array_equal(a.attrs[key], b.attrs[key]), key
 
 
 def energy_growth(sim, checks: int, every: int = 50) -> float:

@@ -2,8 +2,9 @@
 ``kernels.record``) give the datasets of the Python samples to the bit, through ``simulate``,
 and fail a case where the Python samples fail it, with the same message at the same time."""
 
+import numpy as np
 import pytest
-from helpers import CRUSHED, TINY, assert_same
+from helpers import CRUSHED, TIMING, TINY
 
 import lsmstudy
 from lsmstudy.model.case import resolve_case
@@ -37,6 +38,20 @@ CASES = {
 def python_samples(monkeypatch) -> None:
     """Every scene takes its samples in Python (the path of large scenes)."""
     monkeypatch.setattr(recorder, "COMPILED_UP_TO", -1)
+
+
+def assert_same(a, b) -> None:
+    assert set(a.variables) == set(b.variables)
+    for name in a.variables:
+        if name in TIMING:
+            continue
+        x, y = np.asarray(a[name].values), np.asarray(b[name].values)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert np.array_equal(x, y, equal_nan=True), name
+    keys = {k for k in a.attrs if not k.startswith("run_")}
+    assert keys == {k for k in b.attrs if not k.startswith("run_")}
+    for key in keys:
+        assert np.array_equal(a.attrs[key], b.attrs[key]), key
 
 
 @pytest.mark.parametrize("name", list(CASES))

@@ -17,14 +17,6 @@ it (a turn too large for the series below, a breaking bond) and the forces are s
 contiguous stores. A row's slots touch that row and the next one only, so chunks of whole rows
 of one parity never write the same particle and run in parallel without atomics; the chunk
 bounds depend on the geometry alone, so results are the same to the bit on any thread count.
-
-A narrow lattice (fewer than Slots.fuse_cols columns, ``state.FUSE_COLS``) has rows too short
-for the vector loop: its slots ran scalar, at several times a wide row's cost per slot. There
-the rows of a group run fused (``_chunk_fused``): the far ends are copied into contiguous
-buffers and the group's slots of a direction make one loop; then ``_finish`` does what follows
-the row loops, in the rows' order. Every result has the bits of the row-by-row pass
-(tests/test_narrow.py), and a scene of fewer than ``jit.SERIAL_BELOW`` particles runs the
-chunks' loop serially (a parallel region costs more than such a pass).
 """
 
 import math
@@ -32,16 +24,13 @@ import math
 import numba as nb
 import numpy as np
 
-from lsmstudy.kernels.jit import JIT, serial
+from lsmstudy.kernels.jit import JIT
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 SERIES_LIMIT = 0.05  # |sin(alpha)| up to which the asin series below is exact to round-off
 SLOT_COS = np.array([0.0, math.cos(math.pi / 6), math.cos(math.pi / 6)])
 SLOT_SIN = np.array([1.0, 0.5, -0.5])
-# a lattice of fewer than Slots.fuse_cols columns (``state.FUSE_COLS``) runs its rows fused
-# (``_chunk_fused``), up to FUSE_SLOTS slots of a direction in one loop
-FUSE_SLOTS = 128
 
 
 @nb.njit(inline="always", **JIT)
@@ -183,78 +172,14 @@ def _run(k, lo, hi, i0, j0, shift, n, x, y, th, vx, vy, state, e_break, sd, k_n,
 
 
 @nb.njit(**JIT)
-def _fused_run(k, r0, r1, row_start, C, n, x, y, th, vx, vy, state, e_break, sd, k_n, k_s, wn,
-               l0, gamma, dt, width, rotation, damping, xj, yj, tj, vxj, vyj, gx, gy, gt, ge,
-               gb, gq, gg):  # fmt: skip
-    """``_run`` for direction k of rows r0..r1-1 of a narrow lattice in one loop: slot
-    t = (r - r0) C + c of the buffers is column c of row r.
-
-    A row of a few columns is too short for the compiler's vector loop (it ran scalar: about
-    five times the cost of a slot in a wide row). Here the far ends' positions (and angles and
-    velocities, with ``rotation`` and ``damping``), with their periodic image added as ``_run``
-    adds it, are first copied into contiguous buffers (xj..), so the rows' slots make one long
-    loop with contiguous loads: the near ends and the slots are contiguous across rows. Slot
-    for slot the arithmetic is ``_run``'s, in its order, so every result has the same bits.
-    """
-    c0 = SLOT_COS[k]
-    s0 = SLOT_SIN[k]
-    for r in range(r0, r1):
-        odd = ((row_start + r) & 1) == 1
-        base = r * C
-        lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
-        jrow = base if k == 0 else base + C
-        t0 = (r - r0) * C
-        for piece in range(2):
-            if piece == 0:
-                a, z, j0, shift = lo, hi, jrow + off, 0.0
-            elif edge >= 0:
-                a, z, j0, shift = edge, edge + 1, jrow + eoff, img * width
-            else:
-                break
-            for c in range(a, z):
-                t = t0 + c
-                j = j0 + c
-                xj[t] = x[j]
-                yj[t] = y[j] + shift
-                if rotation:
-                    tj[t] = th[j]
-                if damping:
-                    vxj[t] = vx[j]
-                    vyj[t] = vy[j]
-    m = (r1 - r0) * C
-    i0 = r0 * C
-    sb = k * n + i0
-    n_flag = 0
-    for t in range(m):
-        u = np.uint64(t)
-        i = np.uint64(i0 + t)
-        b = np.uint64(sb + t)
-        st = 1.0 if state[b] == 1 else 0.0
-        thsum = th[i] + tj[u] if rotation else 0.0
-        rx = xj[u] - x[i]
-        ry = yj[u] - y[i]
-        fx_, fy_, t_, e_, ew, bad, il = _pair(rx, ry, thsum, c0, s0, st, k_n, k_s, wn, l0, rotation)
-        if damping:
-            dvx = vxj[u] - vx[i]
-            dvy = vyj[u] - vy[i]
-            dot = dvx * rx + dvy * ry
-            g = gamma * dot * (il * il) * st
-            fx_ += g * rx
-            fy_ += g * ry
-            gq[u] = g * dot + sd[b] * ((rx - dt * dvx) * dvx + (ry - dt * dvy) * dvy)
-            gg[u] = g
-        bad = bad | ((ew >= e_break[b]) & (st > 0.0))
-        gx[u] = fx_
-        gy[u] = fy_
-        if rotation:
-            gt[u] = t_
-        ge[u] = e_
-        gb[u] = bad
-        n_flag += bad
-    if damping:
-        for t in range(m):
-            sd[np.uint64(sb + t)] = gg[np.uint64(t)]
-    return n_flag
+def _scatter(lo, hi, j0, gx, gy, gt, fx, fy, tq, rotation):
+    for c in range(lo, hi):
+        u, j = np.uint64(c), np.uint64(j0 + c)
+        fx[j] -= gx[u]
+        fy[j] -= gy[u]
+    if rotation:
+        for c in range(lo, hi):
+            tq[np.uint64(j0 + c)] += gt[np.uint64(c)]
 
 
 @nb.njit(**JIT)
@@ -270,185 +195,188 @@ def _slot_columns(k, odd, C):
     return 0, C, 0, -1, 0, 0
 
 
-def _finish_impl(r0, r1, k0, k1, qk, row_start, n_rows, C, n, bond_j, bond_image, x, y, th,
-                 vx, vy, fx, fy, tq, state, e_break, sd, k_n, k_s, wn, l0, width, rotation,
-                 damping, fracture, energy, gx, gy, gt, ge, gb, gq, gg, row_virial, e_frac,
-                 n_new, u, m2, dsum):  # fmt: skip
-    """What follows the row loops (``_run``, ``_fused_run``) for directions k0..k1-1 of rows
-    r0..r1-1, row by row, then direction by direction: the scalar pass, the forces on both
-    ends, the books. The buffers hold slot c of row r, direction k at q = k qk + (r - r0) C + c.
-    Returns the running totals (fracture energy, bonds broken, strain energy, smallest squared
-    length, dashpot sum), each direction's own sum added to them in that order, so one call
-    for a group of rows gives the bits of one call per row and direction. Strain energy and
-    length are over the bonds intact after this pass and with ``energy`` only (which also adds
-    half of each slot's virial r_x F_x, the springs', to the row of each of its ends in
-    row_virial); the dashpot sum with ``damping`` only (see ``accumulate_bond_forces``).
+@nb.njit(**JIT)
+def _direction(k, odd, base, C, n, bond_j, bond_image, x, y, th, vx, vy, fx, fy, tq, state,
+               e_break, sd, k_n, k_s, wn, l0, gamma, dt, width, rotation, damping, fracture,
+               energy, gx, gy, gt, ge, gb, gq, gg):  # fmt: skip
+    """All slots of direction k of one row: forces on both ends.
 
-    Compiled twice (below): called once for a whole group of a narrow lattice's rows, with its
-    loops written out (a call, or an inlined function, per row and direction costs the
-    reference counts of its thirty arrays, more than a narrow row's slots); and inlined into
-    ``_chunk``'s row loop, one row and direction at a time (a wide row's buffers hold one
-    direction, so that they stay in L1).
+    Returns (fracture energy, bonds broken, strain energy, smallest squared length, virial sum
+    r_x F_x, dashpot sum), the third to fifth over the bonds intact after this pass and only
+    with ``energy`` (else 0, inf and 0; the virial is the springs'), the last with ``damping``
+    only (else 0: see ``accumulate_bond_forces``). The row buffers gx.. hold one direction at a
+    time, so that they stay in L1.
     """
-    for r in range(r0, r1):
-        odd = ((row_start + r) & 1) == 1
-        base = r * C
-        # the last row has no slots to a next row (directions 1 and 2)
-        for k in range(k0, min(k1, 3 if r + 1 < n_rows else 1)):
-            q = k * qk + (r - r0) * C
-            lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
-            jrow = base if k == 0 else base + C
-            n_flag = 0
-            for c in range(C):
-                n_flag += gb[q + c]
-            e_k = 0.0
-            if n_flag > 0:
-                # scalar pass: the exact path where the series does not hold, then fracture
-                for c in range(C):
-                    if not gb[q + c]:
-                        continue
-                    b = k * n + base + c
-                    if state[b] != 1:
-                        continue
-                    gx[q + c], gy[q + c], gt[q + c], ge[q + c], ew = _exact(
-                        b=b,
-                        n=n,
-                        bond_j=bond_j,
-                        bond_image=bond_image,
-                        x=x,
-                        y=y,
-                        th=th,
-                        width=width,
-                        k_n=k_n,
-                        k_s=k_s,
-                        wn=wn,
-                        l0=l0,
-                        rotation=rotation,
-                    )
-                    ii, jj, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
-                    if damping:
-                        # the dashpot's force, as the row loop computed it (its g in sd[b])
-                        gx[q + c] += sd[b] * rx
-                        gy[q + c] += sd[b] * ry
-                    if fracture and ew >= e_break[b]:
-                        state[b] = 2
-                        e_k += ge[q + c]
-                        n_new += 1
-                        gx[q + c] = 0.0
-                        gy[q + c] = 0.0
-                        gt[q + c] = 0.0
-                        if damping:
-                            # no dashpot in this step: its power leaves the books (last step's
-                            # force acted before the bond broke and stays)
-                            gq[q + c] -= sd[b] * ((vx[jj] - vx[ii]) * rx + (vy[jj] - vy[ii]) * ry)
-                            sd[b] = 0.0
-            # near ends (contiguous), then far ends (a contiguous run and one wrapping column)
-            for c in range(C):
-                w, i = np.uint64(q + c), np.uint64(base + c)
-                fx[i] += gx[w]
-                fy[i] += gy[w]
-            if rotation:
-                for c in range(C):
-                    tq[np.uint64(base + c)] += gt[np.uint64(q + c)]
-            for piece in range(2):
-                if piece == 0:
-                    a, z, j0 = lo, hi, jrow + off
-                elif edge >= 0:
-                    a, z, j0 = edge, edge + 1, jrow + eoff
-                else:
-                    break
-                for c in range(a, z):
-                    w, j = np.uint64(q + c), np.uint64(j0 + c)
-                    fx[j] -= gx[w]
-                    fy[j] -= gy[w]
-                if rotation:
-                    for c in range(a, z):
-                        tq[np.uint64(j0 + c)] += gt[np.uint64(q + c)]
-            # every column of the row has its slot of direction k (lo..hi and the edge): the
-            # dashpots' sum in four interleaved partial sums (_sum4's order)
-            d = 0.0
+    lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
+    jrow = base if k == 0 else base + C
+    n_flag = _run(
+        k=k,
+        lo=lo,
+        hi=hi,
+        i0=base,
+        j0=jrow + off,
+        shift=0.0,
+        n=n,
+        x=x,
+        y=y,
+        th=th,
+        vx=vx,
+        vy=vy,
+        state=state,
+        e_break=e_break,
+        sd=sd,
+        k_n=k_n,
+        k_s=k_s,
+        wn=wn,
+        l0=l0,
+        gamma=gamma,
+        dt=dt,
+        rotation=rotation,
+        damping=damping,
+        gx=gx,
+        gy=gy,
+        gt=gt,
+        ge=ge,
+        gb=gb,
+        gq=gq,
+        gg=gg,
+    )
+    if edge >= 0:
+        n_flag += _run(
+            k=k,
+            lo=edge,
+            hi=edge + 1,
+            i0=base,
+            j0=jrow + eoff,
+            shift=img * width,
+            n=n,
+            x=x,
+            y=y,
+            th=th,
+            vx=vx,
+            vy=vy,
+            state=state,
+            e_break=e_break,
+            sd=sd,
+            k_n=k_n,
+            k_s=k_s,
+            wn=wn,
+            l0=l0,
+            gamma=gamma,
+            dt=dt,
+            rotation=rotation,
+            damping=damping,
+            gx=gx,
+            gy=gy,
+            gt=gt,
+            ge=ge,
+            gb=gb,
+            gq=gq,
+            gg=gg,
+        )
+    e_frac = 0.0
+    n_new = 0
+    if n_flag > 0:
+        # scalar pass: the exact path where the series does not hold, then fracture
+        for c in range(C):
+            if not gb[c]:
+                continue
+            b = k * n + base + c
+            if state[b] != 1:
+                continue
+            gx[c], gy[c], gt[c], ge[c], ew = _exact(
+                b=b,
+                n=n,
+                bond_j=bond_j,
+                bond_image=bond_image,
+                x=x,
+                y=y,
+                th=th,
+                width=width,
+                k_n=k_n,
+                k_s=k_s,
+                wn=wn,
+                l0=l0,
+                rotation=rotation,
+            )
+            ii, jj, rx, ry = slot_vector(b, n, bond_j, bond_image, x, y, width)
             if damping:
-                s0 = 0.0
-                s1 = 0.0
-                s2 = 0.0
-                s3 = 0.0
-                c = 0
-                while c + 4 <= C:
-                    s0 += gq[q + c]
-                    s1 += gq[q + c + 1]
-                    s2 += gq[q + c + 2]
-                    s3 += gq[q + c + 3]
-                    c += 4
-                while c < C:
-                    s0 += gq[q + c]
-                    c += 1
-                d = (s0 + s1) + (s2 + s3)
-            du = 0.0
-            dm2 = np.inf
-            vir = 0.0
-            if energy:
-                # the forces are scattered: gy is free for scratch (and gx is overwritten); a
-                # sample's pass only, so the row's views cost nothing that matters
-                gev = ge[q : q + C]
-                gxv = gx[q : q + C]
-                gyv = gy[q : q + C]
-                du, dm2, vir = _strain(
-                    k=k,
-                    lo=lo,
-                    hi=hi,
-                    i0=base,
-                    j0=jrow + off,
-                    shift=0.0,
-                    n=n,
-                    x=x,
-                    y=y,
-                    state=state,
-                    sd=sd,
-                    k_n=k_n,
-                    l0=l0,
-                    damping=damping,
-                    ge=gev,
-                    gx=gxv,
-                    gl=gyv,
-                )
-                if edge >= 0:
-                    u2, m22, v2 = _strain(
-                        k=k,
-                        lo=edge,
-                        hi=edge + 1,
-                        i0=base,
-                        j0=jrow + eoff,
-                        shift=img * width,
-                        n=n,
-                        x=x,
-                        y=y,
-                        state=state,
-                        sd=sd,
-                        k_n=k_n,
-                        l0=l0,
-                        damping=damping,
-                        ge=gev,
-                        gx=gxv,
-                        gl=gyv,
-                    )
-                    du += u2
-                    dm2 = min(dm2, m22)
-                    vir += v2
-            e_frac += e_k
-            dsum += d
-            u += du
-            m2 = min(m2, dm2)
-            if energy:
-                row_virial[r] += 0.5 * vir
-                row_virial[r + 1 if k > 0 else r] += 0.5 * vir
-    return e_frac, n_new, u, m2, dsum
-
-
-# one group of a narrow lattice per call (``_chunk_fused``); inlined into ``_chunk`` (wide rows,
-# one row and direction per call), where a call per row and direction cost a wide lattice some
-# 15 % (benchmarks/README.md, "The narrow-lattice path"): one source, two compiled forms
-_finish = nb.njit(**JIT)(_finish_impl)
-_finish_inline = nb.njit(inline="always", **JIT)(_finish_impl)
+                # the dashpot's force, as the row loop computed it (its g in sd[b])
+                gx[c] += sd[b] * rx
+                gy[c] += sd[b] * ry
+            if fracture and ew >= e_break[b]:
+                state[b] = 2
+                e_frac += ge[c]
+                n_new += 1
+                gx[c] = 0.0
+                gy[c] = 0.0
+                gt[c] = 0.0
+                if damping:
+                    # no dashpot in this step: its power leaves the books (last step's force
+                    # acted before the bond broke and stays)
+                    gq[c] -= sd[b] * ((vx[jj] - vx[ii]) * rx + (vy[jj] - vy[ii]) * ry)
+                    sd[b] = 0.0
+    # near ends (contiguous), then far ends (a contiguous run and one wrapping column)
+    for c in range(C):
+        u, i = np.uint64(c), np.uint64(base + c)
+        fx[i] += gx[u]
+        fy[i] += gy[u]
+    if rotation:
+        for c in range(C):
+            tq[np.uint64(base + c)] += gt[np.uint64(c)]
+    _scatter(lo, hi, jrow + off, gx, gy, gt, fx, fy, tq, rotation)
+    if edge >= 0:
+        _scatter(edge, edge + 1, jrow + eoff, gx, gy, gt, fx, fy, tq, rotation)
+    # every column of the row has its slot of direction k (lo..hi and the edge)
+    d = _sum4(gq, 0, C) if damping else 0.0
+    u = 0.0
+    m2 = np.inf
+    vir = 0.0
+    if energy:
+        # the forces are scattered: gy is free for scratch (and gx is overwritten)
+        u, m2, vir = _strain(
+            k=k,
+            lo=lo,
+            hi=hi,
+            i0=base,
+            j0=jrow + off,
+            shift=0.0,
+            n=n,
+            x=x,
+            y=y,
+            state=state,
+            sd=sd,
+            k_n=k_n,
+            l0=l0,
+            damping=damping,
+            ge=ge,
+            gx=gx,
+            gl=gy,
+        )
+        if edge >= 0:
+            u2, m22, v2 = _strain(
+                k=k,
+                lo=edge,
+                hi=edge + 1,
+                i0=base,
+                j0=jrow + eoff,
+                shift=img * width,
+                n=n,
+                x=x,
+                y=y,
+                state=state,
+                sd=sd,
+                k_n=k_n,
+                l0=l0,
+                damping=damping,
+                ge=ge,
+                gx=gx,
+                gl=gy,
+            )
+            u += u2
+            m2 = min(m2, m22)
+            vir += v2
+    return e_frac, n_new, u, m2, vir, d
 
 
 @nb.njit(**JIT)
@@ -547,7 +475,7 @@ def _aligned(m):
 def _chunk(
     ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, sd, x, y, th,
     vx, vy, fx, fy, tq, k_n, k_s, wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0, width, dt,
-    rotation, damping, fracture, energy, row_virial, fuse,
+    rotation, damping, fracture, energy, row_virial,
 ):  # fmt: skip
     """Bond forces of one chunk of rows; returns (fracture energy, bonds broken, strain energy,
     smallest squared length, dashpot sum), the third and fourth with ``energy`` only, the last
@@ -559,12 +487,6 @@ def _chunk(
     flag inside the row loops keeps the compiler from vectorising them (likewise fracture is
     tested branch-free, with an infinite e_break where nothing can break).
     """
-    if fuse:
-        return _chunk_fused(
-            ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, sd,
-            x, y, th, vx, vy, fx, fy, tq, k_n, k_s, wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f,
-            l0, width, dt, rotation, damping, fracture, energy, row_virial,
-        )  # fmt: skip
     n = x.shape[0]
     C = n_cols
     gx = _aligned(C)
@@ -589,82 +511,10 @@ def _chunk(
         gm = gamma_f if base < flyer_end else gamma
         # the last row has no slots to a next row (directions 1 and 2)
         for k in range(3 if r + 1 < n_rows else 1):
-            lo, hi, off, edge, eoff, img = _slot_columns(k, odd, C)
-            jrow = base if k == 0 else base + C
-            _run(
+            e, m, du, dm2, vir, dd = _direction(
                 k=k,
-                lo=lo,
-                hi=hi,
-                i0=base,
-                j0=jrow + off,
-                shift=0.0,
-                n=n,
-                x=x,
-                y=y,
-                th=th,
-                vx=vx,
-                vy=vy,
-                state=state,
-                e_break=e_break,
-                sd=sd,
-                k_n=kn,
-                k_s=ks,
-                wn=wn,
-                l0=l0,
-                gamma=gm,
-                dt=dt,
-                rotation=rotation,
-                damping=damping,
-                gx=gx,
-                gy=gy,
-                gt=gt,
-                ge=ge,
-                gb=gb,
-                gq=gq,
-                gg=gg,
-            )
-            if edge >= 0:
-                _run(
-                    k=k,
-                    lo=edge,
-                    hi=edge + 1,
-                    i0=base,
-                    j0=jrow + eoff,
-                    shift=img * width,
-                    n=n,
-                    x=x,
-                    y=y,
-                    th=th,
-                    vx=vx,
-                    vy=vy,
-                    state=state,
-                    e_break=e_break,
-                    sd=sd,
-                    k_n=kn,
-                    k_s=ks,
-                    wn=wn,
-                    l0=l0,
-                    gamma=gm,
-                    dt=dt,
-                    rotation=rotation,
-                    damping=damping,
-                    gx=gx,
-                    gy=gy,
-                    gt=gt,
-                    ge=ge,
-                    gb=gb,
-                    gq=gq,
-                    gg=gg,
-                )
-            # keywords: numba cannot inline a call of more than 30 positional arguments
-            e_frac, n_new, u, m2, dsum = _finish_inline(
-                r0=r,
-                r1=r + 1,
-                k0=k,
-                k1=k + 1,
-                qk=0,
-                row_start=row_start,
-                n_rows=n_rows,
+                odd=odd,
+                base=base,
                 C=C,
                 n=n,
                 bond_j=bond_j,
@@ -684,6 +534,8 @@ def _chunk(
                 k_s=ks,
                 wn=wn,
                 l0=l0,
+                gamma=gm,
+                dt=dt,
                 width=width,
                 rotation=rotation,
                 damping=damping,
@@ -696,166 +548,16 @@ def _chunk(
                 gb=gb,
                 gq=gq,
                 gg=gg,
-                row_virial=row_virial,
-                e_frac=e_frac,
-                n_new=n_new,
-                u=u,
-                m2=m2,
-                dsum=dsum,
             )
+            e_frac += e
+            dsum += dd
+            n_new += m
+            u += du
+            m2 = min(m2, dm2)
+            if energy:
+                row_virial[r] += 0.5 * vir
+                row_virial[r + 1 if k > 0 else r] += 0.5 * vir
     return e_frac, n_new, u, m2, dsum
-
-
-@nb.njit(**JIT)
-def _chunk_fused(
-    ch, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, sd, x, y, th,
-    vx, vy, fx, fy, tq, k_n, k_s, wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0, width, dt,
-    rotation, damping, fracture, energy, row_virial,
-):  # fmt: skip
-    """``_chunk`` for a narrow lattice (fewer than Slots.fuse_cols columns), the same results to
-    the bit: the row loops of a group of up to FUSE_SLOTS // C rows run as one loop for each
-    direction (``_fused_run``), then ``_finish`` takes the group's rows and directions in
-    ``_chunk``'s order. A slot's force depends on its own slot and the positions alone, so
-    computing the group's slots first changes nothing, and the forces are added to the
-    particles in the same order. Rows of a flyer of another material form groups of their own.
-    """
-    n = x.shape[0]
-    C = n_cols
-    G = min(max(1, FUSE_SLOTS // C), chunk_rows[ch + 1] - chunk_rows[ch])  # rows of a group
-    M = (G * C + 7) // 8 * 8  # a direction's slots in a group, padded to whole cache lines
-    buf = _aligned(23 * M)  # three directions of six buffers, then five of the far ends
-    gxa = buf[0 : 3 * M]
-    gya = buf[3 * M : 6 * M]
-    gta = buf[6 * M : 9 * M]
-    gea = buf[9 * M : 12 * M]
-    gqa = buf[12 * M : 15 * M]
-    gga = buf[15 * M : 18 * M]
-    xj = buf[18 * M : 19 * M]
-    yj = buf[19 * M : 20 * M]
-    tj = buf[20 * M : 21 * M]
-    vxj = buf[21 * M : 22 * M]
-    vyj = buf[22 * M : 23 * M]
-    gba = np.zeros(3 * M, np.bool_)
-    fr = (flyer_end + C - 1) // C  # rows [0, fr) are the flyer's
-    e_frac = 0.0
-    dsum = 0.0
-    n_new = 0
-    u = 0.0
-    m2 = np.inf
-    g0 = chunk_rows[ch]
-    while g0 < chunk_rows[ch + 1]:
-        g1 = min(chunk_rows[ch + 1], g0 + G)
-        if g0 < fr < g1:
-            g1 = fr
-        flyer = g0 * C < flyer_end
-        kn = k_n_f if flyer else k_n
-        ks = k_s_f if flyer else k_s
-        gm = gamma_f if flyer else gamma
-        for k in range(3):
-            # the last row has no slots to a next row (directions 1 and 2)
-            r1 = g1 if k == 0 else min(g1, n_rows - 1)
-            if r1 <= g0:
-                continue
-            q = k * M
-            _fused_run(
-                k=k,
-                r0=g0,
-                r1=r1,
-                row_start=row_start,
-                C=C,
-                n=n,
-                x=x,
-                y=y,
-                th=th,
-                vx=vx,
-                vy=vy,
-                state=state,
-                e_break=e_break,
-                sd=sd,
-                k_n=kn,
-                k_s=ks,
-                wn=wn,
-                l0=l0,
-                gamma=gm,
-                dt=dt,
-                width=width,
-                rotation=rotation,
-                damping=damping,
-                xj=xj,
-                yj=yj,
-                tj=tj,
-                vxj=vxj,
-                vyj=vyj,
-                gx=gxa[q : q + M],
-                gy=gya[q : q + M],
-                gt=gta[q : q + M],
-                ge=gea[q : q + M],
-                gb=gba[q : q + M],
-                gq=gqa[q : q + M],
-                gg=gga[q : q + M],
-            )
-        e_frac, n_new, u, m2, dsum = _finish(
-            g0, g1, 0, 3, M, row_start, n_rows, C, n, bond_j, bond_image, x, y, th, vx, vy, fx,
-            fy, tq, state, e_break, sd, kn, ks, wn, l0, width, rotation, damping, fracture,
-            energy, gxa, gya, gta, gea, gba, gqa, gga, row_virial, e_frac, n_new, u, m2, dsum,
-        )  # fmt: skip
-        g0 = g1
-    return e_frac, n_new, u, m2, dsum
-
-
-@nb.njit(**JIT)
-def _chunk_task(
-    e_q, m_p, parity, row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break,
-    sd, x, y, th, vx, vy, fx, fy, tq, k_n, k_s, wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0,
-    width, dt, rotation, damping, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
-    chunk_damping, row_virial, fuse,
-):  # fmt: skip
-    """Task e_q of the m_p chunks of one parity: its chunk's bond forces and books."""
-    ch = 2 * interleave(e_q, m_p) + parity
-    e, m, u, m2, d = _chunk(
-        ch=ch,
-        row_start=row_start,
-        n_rows=n_rows,
-        n_cols=n_cols,
-        chunk_rows=chunk_rows,
-        bond_j=bond_j,
-        bond_image=bond_image,
-        state=state,
-        e_break=e_break,
-        sd=sd,
-        x=x,
-        y=y,
-        th=th,
-        vx=vx,
-        vy=vy,
-        fx=fx,
-        fy=fy,
-        tq=tq,
-        k_n=k_n,
-        k_s=k_s,
-        wn=wn,
-        gamma=gamma,
-        flyer_end=flyer_end,
-        k_n_f=k_n_f,
-        k_s_f=k_s_f,
-        gamma_f=gamma_f,
-        l0=l0,
-        width=width,
-        dt=dt,
-        rotation=rotation,
-        damping=damping,
-        fracture=fracture,
-        energy=energy,
-        row_virial=row_virial,
-        fuse=fuse,
-    )
-    chunk_fracture[ch] += e
-    chunk_breaks[ch] += m
-    if damping:
-        chunk_damping[ch] = d
-    if energy:
-        chunk_sums[ch, 0] = u
-        chunk_sums[ch, 1] = m2
 
 
 def _bond_pass(rotation, damping):
@@ -872,31 +574,56 @@ def _bond_pass(rotation, damping):
         row_start, n_rows, n_cols, chunk_rows, bond_j, bond_image, state, e_break, sd, x, y, th,
         vx, vy, fx, fy, tq, k_n, k_s, wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0, width,
         dt, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums, chunk_damping,
-        row_virial, fuse_cols,
+        row_virial,
     ):  # fmt: skip
         n_chunks = chunk_rows.shape[0] - 1
-        fuse = n_cols < fuse_cols
-        one = serial(x.shape[0])
         for parity in range(2):
             m_p = (n_chunks - parity + 1) // 2
-            if one:
-                for e_q in range(m_p):
-                    _chunk_task(
-                        e_q, m_p, parity, row_start, n_rows, n_cols, chunk_rows, bond_j,
-                        bond_image, state, e_break, sd, x, y, th, vx, vy, fx, fy, tq, k_n, k_s,
-                        wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0, width, dt, rotation,
-                        damping, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
-                        chunk_damping, row_virial, fuse,
-                    )  # fmt: skip
-            else:
-                for e_q in nb.prange(m_p):
-                    _chunk_task(
-                        e_q, m_p, parity, row_start, n_rows, n_cols, chunk_rows, bond_j,
-                        bond_image, state, e_break, sd, x, y, th, vx, vy, fx, fy, tq, k_n, k_s,
-                        wn, gamma, flyer_end, k_n_f, k_s_f, gamma_f, l0, width, dt, rotation,
-                        damping, fracture, energy, chunk_fracture, chunk_breaks, chunk_sums,
-                        chunk_damping, row_virial, fuse,
-                    )  # fmt: skip
+            for e_q in nb.prange(m_p):
+                ch = 2 * interleave(e_q, m_p) + parity
+                e, m, u, m2, d = _chunk(
+                    ch=ch,
+                    row_start=row_start,
+                    n_rows=n_rows,
+                    n_cols=n_cols,
+                    chunk_rows=chunk_rows,
+                    bond_j=bond_j,
+                    bond_image=bond_image,
+                    state=state,
+                    e_break=e_break,
+                    sd=sd,
+                    x=x,
+                    y=y,
+                    th=th,
+                    vx=vx,
+                    vy=vy,
+                    fx=fx,
+                    fy=fy,
+                    tq=tq,
+                    k_n=k_n,
+                    k_s=k_s,
+                    wn=wn,
+                    gamma=gamma,
+                    flyer_end=flyer_end,
+                    k_n_f=k_n_f,
+                    k_s_f=k_s_f,
+                    gamma_f=gamma_f,
+                    l0=l0,
+                    width=width,
+                    dt=dt,
+                    rotation=rotation,
+                    damping=damping,
+                    fracture=fracture,
+                    energy=energy,
+                    row_virial=row_virial,
+                )
+                chunk_fracture[ch] += e
+                chunk_breaks[ch] += m
+                if damping:
+                    chunk_damping[ch] = d
+                if energy:
+                    chunk_sums[ch, 0] = u
+                    chunk_sums[ch, 1] = m2
 
     return bond_pass
 
@@ -971,7 +698,6 @@ def accumulate_bond_forces(slots, particles, consts, books, rotation, fracture, 
         books.chunk_sums,
         books.chunk_damping,
         books.row_virial,
-        slots.fuse_cols,
     )
     if energy:
         books.row_virial[:] = 0.0

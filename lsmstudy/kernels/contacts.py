@@ -26,7 +26,7 @@ import numba as nb
 import numpy as np
 
 from lsmstudy.kernels.bonds import slot_vector
-from lsmstudy.kernels.jit import JIT, serial
+from lsmstudy.kernels.jit import JIT
 from lsmstudy.kernels.state import N_CAND, N_MAIN, N_PAIRS, N_STRIPS, ROOM
 
 # the strips' tasks are dealt out in SPREAD interleaved sets: a static schedule hands each of
@@ -283,14 +283,6 @@ def skin_exceeded(cand, n_cand, x, y, ref_x, ref_y, half_skin):
     """True when a candidate has moved more than half the skin since the last rebuild (blocks
     of candidates in parallel; an 'any', so the same answer on any number of threads)."""
     h2 = half_skin * half_skin
-    if serial(x.shape[0]):
-        for q in range(n_cand):
-            p = cand[q]
-            dx = x[p] - ref_x[p]
-            dy = y[p] - ref_y[p]
-            if dx * dx + dy * dy > h2:
-                return True
-        return False
     n_blocks = (n_cand + 1023) // 1024
     moved = np.zeros(n_blocks, np.bool_)
     for blk in nb.prange(n_blocks):
@@ -388,46 +380,6 @@ def _contact(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, fx, fy, tq, k_t, d, w
     return 0.5 * k_n * (l - d) * (l - d), l2
 
 
-@nb.njit(inline="always", **JIT)
-def _contact_strip(e, block, m, parity, pair_i, pair_j, pair_ft, strip_start, part, low, x, y,
-                   vx, vy, om, fx, fy, tq, k_n, d, width, mu, v_eps, ft_cap,
-                   fl, rotation):  # fmt: skip
-    """Task e of ``_contact_strips``: one strip's pairs."""
-    t = e % block * SPREAD + e // block
-    if t >= m:
-        return
-    s = 2 * t + parity
-    u = 0.0
-    m2 = np.inf
-    for q in range(strip_start[s], strip_start[s + 1]):
-        du, l2 = _contact(
-            q=q,
-            pair_i=pair_i,
-            pair_j=pair_j,
-            pair_ft=pair_ft,
-            x=x,
-            y=y,
-            vx=vx,
-            vy=vy,
-            om=om,
-            fx=fx,
-            fy=fy,
-            tq=tq,
-            k_t=k_n,
-            d=d,
-            width=width,
-            mu=mu,
-            v_eps=v_eps,
-            cap_t=ft_cap,
-            fl=fl,
-            rotation=rotation,
-        )
-        u += du
-        m2 = min(m2, l2)
-    part[s] = u
-    low[s] = m2
-
-
 @nb.njit(parallel=True, **JIT)
 def _contact_strips(pairs, particles, consts, ft_cap, rotation):
     """The strip-ordered pairs' forces, strips of one parity at a time in parallel; each strip's
@@ -450,22 +402,43 @@ def _contact_strips(pairs, particles, consts, ft_cap, rotation):
     k_n, d, width, mu, v_eps = consts.k_n, consts.l0, consts.y_period, consts.mu, consts.v_eps
     fl = flyer_pairs(consts)
     n_strips = pairs.counts[N_STRIPS]
-    one = serial(x.shape[0])
     for parity in range(2):
         m = (n_strips - parity + 1) // 2
         block = (m + SPREAD - 1) // SPREAD
-        if one:
-            for e in range(block * SPREAD):
-                _contact_strip(
-                    e, block, m, parity, pair_i, pair_j, pair_ft, strip_start, part, low, x, y,
-                    vx, vy, om, fx, fy, tq, k_n, d, width, mu, v_eps, ft_cap, fl, rotation,
-                )  # fmt: skip
-        else:
-            for e in nb.prange(block * SPREAD):
-                _contact_strip(
-                    e, block, m, parity, pair_i, pair_j, pair_ft, strip_start, part, low, x, y,
-                    vx, vy, om, fx, fy, tq, k_n, d, width, mu, v_eps, ft_cap, fl, rotation,
-                )  # fmt: skip
+        for e in nb.prange(block * SPREAD):
+            t = e % block * SPREAD + e // block
+            if t >= m:
+                continue
+            s = 2 * t + parity
+            u = 0.0
+            m2 = np.inf
+            for q in range(strip_start[s], strip_start[s + 1]):
+                du, l2 = _contact(
+                    q=q,
+                    pair_i=pair_i,
+                    pair_j=pair_j,
+                    pair_ft=pair_ft,
+                    x=x,
+                    y=y,
+                    vx=vx,
+                    vy=vy,
+                    om=om,
+                    fx=fx,
+                    fy=fy,
+                    tq=tq,
+                    k_t=k_n,
+                    d=d,
+                    width=width,
+                    mu=mu,
+                    v_eps=v_eps,
+                    cap_t=ft_cap,
+                    fl=fl,
+                    rotation=rotation,
+                )
+                u += du
+                m2 = min(m2, l2)
+            part[s] = u
+            low[s] = m2
 
 
 @nb.njit(**JIT)
@@ -535,32 +508,6 @@ def _slip_power(q, pair_i, pair_j, pair_ft, x, y, vx, vy, om, d, width, rotation
     return ft * vt
 
 
-@nb.njit(inline="always", **JIT)
-def _friction_strip(e, block, m, pair_i, pair_j, pair_ft, strip_start, part, x, y, vx, vy, om,
-                    d, width, rotation):  # fmt: skip
-    """Task e of ``_friction_strips``: one strip's slip power."""
-    s = e % block * SPREAD + e // block
-    if s >= m:
-        return
-    p = 0.0
-    for q in range(strip_start[s], strip_start[s + 1]):
-        p += _slip_power(
-            q=q,
-            pair_i=pair_i,
-            pair_j=pair_j,
-            pair_ft=pair_ft,
-            x=x,
-            y=y,
-            vx=vx,
-            vy=vy,
-            om=om,
-            d=d,
-            width=width,
-            rotation=rotation,
-        )
-    part[s] = p
-
-
 @nb.njit(parallel=True, **JIT)
 def _friction_strips(pairs, particles, consts, rotation):
     pair_i, pair_j, pair_ft, strip_start, part = (
@@ -574,46 +521,27 @@ def _friction_strips(pairs, particles, consts, rotation):
     d, width = consts.l0, consts.y_period
     m = pairs.counts[N_STRIPS]
     block = (m + SPREAD - 1) // SPREAD
-    if serial(x.shape[0]):
-        for e in range(block * SPREAD):
-            _friction_strip(
-                e,
-                block,
-                m,
-                pair_i,
-                pair_j,
-                pair_ft,
-                strip_start,
-                part,
-                x,
-                y,
-                vx,
-                vy,
-                om,
-                d,
-                width,
-                rotation,
+    for e in nb.prange(block * SPREAD):
+        s = e % block * SPREAD + e // block
+        if s >= m:
+            continue
+        p = 0.0
+        for q in range(strip_start[s], strip_start[s + 1]):
+            p += _slip_power(
+                q=q,
+                pair_i=pair_i,
+                pair_j=pair_j,
+                pair_ft=pair_ft,
+                x=x,
+                y=y,
+                vx=vx,
+                vy=vy,
+                om=om,
+                d=d,
+                width=width,
+                rotation=rotation,
             )
-    else:
-        for e in nb.prange(block * SPREAD):
-            _friction_strip(
-                e,
-                block,
-                m,
-                pair_i,
-                pair_j,
-                pair_ft,
-                strip_start,
-                part,
-                x,
-                y,
-                vx,
-                vy,
-                om,
-                d,
-                width,
-                rotation,
-            )
+        part[s] = p
 
 
 @nb.njit(**JIT)

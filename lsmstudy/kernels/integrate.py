@@ -26,7 +26,7 @@ from lsmstudy.kernels.contacts import (
     friction_power,
     skin_exceeded,
 )
-from lsmstudy.kernels.jit import JIT, serial
+from lsmstudy.kernels.jit import JIT
 from lsmstudy.kernels.state import (
     ACC_ABSORBED,
     ACC_ABSORBED_PENDING,
@@ -65,57 +65,32 @@ booked_value = nb.njit(inline="always", **JIT)(_state.booked_value)
 ledger_error = nb.njit(inline="always", **JIT)(_state.ledger_error)
 
 
-@nb.njit(inline="always", **JIT)
-def _kick(i, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation):
-    a = h * inv_mass[i]
-    vx[i] += a * fx[i]
-    vy[i] += a * fy[i]
-    if rotation:
-        om[i] += a * inertia_ratio * tq[i]
-
-
 @nb.njit(parallel=True, **JIT)
 def kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation):
     """v += h F / m (and omega += h tau / I, I = m / inertia_ratio)."""
-    n = vx.shape[0]
-    if serial(n):
-        for i in range(n):
-            _kick(i, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
-    else:
-        for i in nb.prange(n):
-            _kick(i, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
-
-
-@nb.njit(inline="always", **JIT)
-def _kick_drift_clear(i, x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt,
-                      rotation):  # fmt: skip
-    a = h * inv_mass[i]
-    vx[i] += a * fx[i]
-    vy[i] += a * fy[i]
-    x[i] += dt * vx[i]
-    y[i] += dt * vy[i]
-    fx[i] = 0.0
-    fy[i] = 0.0
-    if rotation:
-        om[i] += a * inertia_ratio * tq[i]
-        th[i] += dt * om[i]
-        tq[i] = 0.0
+    for i in nb.prange(vx.shape[0]):
+        a = h * inv_mass[i]
+        vx[i] += a * fx[i]
+        vy[i] += a * fy[i]
+        if rotation:
+            om[i] += a * inertia_ratio * tq[i]
 
 
 @nb.njit(parallel=True, **JIT)
 def kick_drift_clear(x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation):
     """The first half of a step in one pass: v += h F/m, x += dt v; forces set to zero."""
-    n = x.shape[0]
-    if serial(n):
-        for i in range(n):
-            _kick_drift_clear(
-                i, x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation
-            )
-    else:
-        for i in nb.prange(n):
-            _kick_drift_clear(
-                i, x, y, th, vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, dt, rotation
-            )
+    for i in nb.prange(x.shape[0]):
+        a = h * inv_mass[i]
+        vx[i] += a * fx[i]
+        vy[i] += a * fy[i]
+        x[i] += dt * vx[i]
+        y[i] += dt * vy[i]
+        fx[i] = 0.0
+        fy[i] = 0.0
+        if rotation:
+            om[i] += a * inertia_ratio * tq[i]
+            th[i] += dt * om[i]
+            tq[i] = 0.0
 
 
 @nb.njit(**JIT)

@@ -90,17 +90,3 @@ JIT = {
     "boundscheck": False,
     "cache": CACHE,
 }
-
-
-#: below this many particles a parallel kernel runs its loop serially: a parallel region costs
-#: about 10 us here even on one thread (numba's OpenMP layer), more than a small scene's pass
-#: (benchmarks/README.md, "The narrow-lattice path"). The same loop body, in the same order
-#: within each task: the same bits either way. (Not the thread count: numba.get_num_threads()
-#: in a kernel is a dynamic global, and numba would not cache the kernels that call it.)
-SERIAL_BELOW = 512
-
-
-@numba.njit(inline="always", **JIT)
-def serial(n):
-    """Whether a parallel kernel over a scene of n particles runs serially (SERIAL_BELOW)."""
-    return n < SERIAL_BELOW

@@ -28,15 +28,11 @@ Particles = namedtuple(
 #: -1: it has not broken) and ``break_tension`` [3n] float64 (the tensile share of the energy
 #: that broke it, w E_n / (w E_n + E_s) with E_n = 1/2 k_n max(dn, 0)^2, E_s = 1/2 k_s ds^2
 #: and w the criterion's tension weight (Constants): 0 a pure shear failure, 1 a pure tensile
-#: one; see ``integrate.process_breaks``); ``fuse_cols`` int: a lattice of fewer columns runs
-#: its rows fused (``FUSE_COLS``; the same bits either way: 0 turns it off, for the tests).
-#: a lattice of fewer columns runs its rows fused (``bonds._chunk_fused``): measured in
-#: benchmarks/README.md, "The narrow-lattice path"
-FUSE_COLS = 32
+#: one; see ``integrate.process_breaks``).
 Slots = namedtuple(
     "Slots",
     ["row_start", "n_rows", "n_cols", "chunk_rows", "bond_j", "bond_image", "state", "e_break",
-     "break_step", "break_tension", "fuse_cols"],
+     "break_step", "break_tension"],
 )  # fmt: skip
 
 #: Contact candidates and the fixed-capacity pair buffers: ``is_cand`` [n] bool, ``cand`` [n]

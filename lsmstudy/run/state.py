@@ -10,7 +10,6 @@ from typing import NamedTuple
 import numpy as np
 
 from lsmstudy.kernels.state import (
-    FUSE_COLS,
     MEASURED,
     N_ACC,
     N_CAND,
@@ -67,7 +66,6 @@ def allocate(scene: Scene) -> Bundles:
         scene.bond_energy_limit,
         np.full(state.size, -1, np.int64),
         np.zeros(state.size),
-        FUSE_COLS,
     )
     # candidates for contact: present particles short of a full set of six bonds
     is_cand = scene.present & (scene.coordination < 6)
