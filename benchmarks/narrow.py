@@ -4,7 +4,7 @@ Prints, on one thread, the time loop's particle-steps per second of two lattices
 160,000 particles and physics (``kernel.py``'s scene: elastic, a piston and a pulse, undamped):
 10 columns x 16,000 rows and 400 x 400, rotation off and on, with their ratio (the goal: the
 narrow one at half the wide one's rate or more); then the wall time of ``run_case`` on the tiny
-case of ``study.py --many`` (0.3 x 0.1 mm at d = 10 um: 10 columns, 480 particles, porosity
+case of ``study.py --many`` (0.3 x 0.1 mm at d = 10 um: 10 columns, 448 particles, porosity
 0.1, 400 m/s, settled end), median of ``--repeats``. Run it on two trees in alternation to
 compare them (``PYTHONPATH=<tree> python benchmarks/narrow.py``).
 
