@@ -3,8 +3,10 @@
     python benchmarks/compile.py            # the warm-up: cache off, into an empty cache, from it
     python benchmarks/compile.py --run      # a whole cold `lsmstudy run studies/quick.toml`
     python benchmarks/compile.py --run --tree /path/to/other/checkout   # the same for another
+    python benchmarks/compile.py --beside /path/to/other/checkout   # both cold warm-ups at once
 
-The warm-up (``run.simulate.warm_up``, the tiny case that compiles every kernel) runs in fresh
+The warm-up (``run.simulate.warm_up``, the tiny case that compiles every kernel of the default
+variant, rotation and damping) runs in fresh
 subprocesses: once with the cache off (a pure compile), once into an empty cache folder
 (compile and write), once more from that folder (load).
 
@@ -12,6 +14,11 @@ subprocesses: once with the cache off (a pure compile), once into an empty cache
 folder, on 2 workers, and times from the command to the client's compile, to the first case
 done, and to the end; then once more with the cache warm (``--force``), the same cases. With
 ``--tree`` the checkout at that path is imported instead (PYTHONPATH), for before and after.
+
+``--beside`` runs the cold warm-up of this checkout and of another at the same time, each into
+an empty cache on a core of its own (``taskset``) with one numba thread: before and after under
+the same load, as this shared machine needs. A checkout whose ``warm_up`` takes variants warms
+up the default one (what a study of default cases compiles); an older one compiles them all.
 """
 
 from __future__ import annotations
@@ -88,12 +95,36 @@ def run_times(tree: Path) -> None:
         print(f"{tree} {name}: " + ", ".join(f"{k} {v:.1f} s" for k, v in marks.items()))
 
 
+def beside(other: Path) -> None:
+    trees = {"this": ROOT, "other": other}
+    with tempfile.TemporaryDirectory() as tmp:
+        procs = {}
+        t0 = time.perf_counter()
+        for core, (name, tree) in enumerate(trees.items()):
+            env = {**os.environ, "XDG_CACHE_HOME": str(Path(tmp) / name), "PYTHONPATH": str(tree)}
+            env["NUMBA_NUM_THREADS"] = "1"
+            env.pop("NUMBA_CACHE_DIR", None)
+            cmd = ["taskset", "-c", str(core % (os.cpu_count() or 1)), sys.executable, "-c"]
+            procs[name] = subprocess.Popen(
+                [*cmd, SNIPPET], cwd=tmp, env=env, stdout=subprocess.PIPE, text=True
+            )
+        for name, proc in procs.items():
+            out, _ = proc.communicate()
+            if proc.returncode:
+                raise SystemExit(f"the warm-up of {trees[name]} failed ({proc.returncode})")
+            print(f"{trees[name]}: cold warm-up {float(out.strip().splitlines()[-1]):.1f} s")
+        print(f"both done {time.perf_counter() - t0:.1f} s after the start")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--run", action="store_true", help="a whole cold lsmstudy run")
     ap.add_argument("--tree", type=Path, default=ROOT, help="the checkout to import")
+    ap.add_argument("--beside", type=Path, help="another checkout, compiled at the same time")
     args = ap.parse_args()
-    if args.run:
+    if args.beside:
+        beside(args.beside.resolve())
+    elif args.run:
         run_times(args.tree.resolve())
     else:
         warm_up_times()

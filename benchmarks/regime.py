@@ -32,6 +32,7 @@ import time
 import numba
 import numpy as np
 
+from lsmstudy.kernels.jit import call_literal
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run.simulate import warm_up
@@ -124,7 +125,18 @@ def profile(sim: Simulation, threads: int, steps: int = 50) -> None:
 
     def bond_pass():
         s.state[:] = save  # the same bonds break in every timed call
-        bonds.accumulate_bond_forces(s, par, k, books, rot, True, False)
+        call_literal(
+            bonds.accumulate_bond_forces,
+            ("rotation", "damping"),
+            slots=s,
+            particles=par,
+            consts=k,
+            books=books,
+            rotation=rot,
+            fracture=True,
+            energy=False,
+            damping=sim.damping,
+        )
 
     sim.advance(1)
     while not integrate.rebuild_pairs(con, par, s, k):  # room for the timed rebuilds

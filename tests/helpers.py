@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lsmstudy.kernels.jit import call_literal
 from lsmstudy.kernels.state import N_ACC, Books, Constants, Particles, Slots
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.materials import PRESETS, springs
@@ -51,11 +52,14 @@ def bond_kernel(
         con = con._replace(gamma=float(gamma), flyer_end=int(flyer_end),
                            flyer_gamma=float(flyer_gamma))  # fmt: skip
     sd = np.zeros(lat.n_slots)
-    accumulate_bond_forces(
-        slots(lat, state, limit),
-        par,
-        con,
-        Books(
+    # compiled for its (rotation, damping), as a run compiles it (kernels.jit.call_literal)
+    call_literal(
+        accumulate_bond_forces,
+        ("rotation", "damping"),
+        slots=slots(lat, state, limit),
+        particles=par,
+        consts=con,
+        books=Books(
             np.zeros(N_ACC),
             frac,
             np.zeros(n_chunks, np.int64),
@@ -64,9 +68,10 @@ def bond_kernel(
             sd,
             np.zeros(n_chunks),
         ),
-        rotation,
-        fracture,
-        False,
+        rotation=bool(rotation),
+        fracture=fracture,
+        energy=False,
+        damping=con.gamma > 0.0,
     )
     if damped is not None:
         return fx, fy, tq, state, float(frac.sum()), sd

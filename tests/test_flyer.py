@@ -181,9 +181,21 @@ def test_kinetic_energy_sums_each_particle_with_its_mass():
     assert kinetic_energy(sim.particles, k, True) == pytest.approx(expected, rel=1e-12)
     assert sim.kinetic_energy() == pytest.approx(expected, rel=1e-12)
     # the compiled sample (the recorder's) sums the same, chunk by chunk
+    from lsmstudy.kernels.jit import call_literal
     from lsmstudy.kernels.sample import chunk_sums
 
-    sums = chunk_sums(sim.particles, sim.slots, sim.contacts, k, sim.books, sim.target_bond, True)
+    sums = call_literal(
+        chunk_sums,
+        ("rotation", "damping"),
+        particles=sim.particles,
+        slots=sim.slots,
+        pairs=sim.contacts,
+        consts=k,
+        books=sim.books,
+        target=sim.target_bond,
+        rotation=True,
+        damping=sim.damping,
+    )
     assert sums[0] == pytest.approx(expected, rel=1e-12)
     # with the target's mass everywhere it would be far off: the check can fail
     wrong = 0.5 * np.sum(ts.mass * (sim.vx**2 + sim.vy**2) + ts.inertia * sim.omega**2)

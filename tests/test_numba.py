@@ -104,7 +104,7 @@ def test_kernel_tests_pass_with_the_jit_disabled():
     assert n_passed >= 20 and "skipped" not in summary, summary
 
 
-# the tiny scene of run.simulate.warm_up: it touches every kernel
+# the tiny scene of run.simulate.warm_up: it touches every kernel of its variant
 TINY_CASE = WARM_UP_CASE
 
 # Each process imports lsmstudy (no compiling yet: the kernels compile on first call), says it
@@ -190,7 +190,7 @@ def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from
     index = list(folder.rglob("*.nbi"))
     machine_code = {p: p.stat().st_mtime_ns for p in folder.rglob("*.nbc")}
     assert index and machine_code, sorted(p.name for p in cache_home.rglob("*"))
-    assert (folder / ".warm").exists()  # the marker of every checkout of this source
+    assert (folder / ".warm-r1d1").exists()  # the marker of every checkout of this source
 
     clone = tmp_path / "clone"
     shutil.copytree(

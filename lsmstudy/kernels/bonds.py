@@ -23,6 +23,8 @@ import math
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from lsmstudy.kernels.jit import JIT
 
@@ -632,10 +634,82 @@ _bond_pass_rotating = _bond_pass(True, False)
 _bond_pass_fixed = _bond_pass(False, False)
 _bond_pass_rotating_damped = _bond_pass(True, True)
 _bond_pass_fixed_damped = _bond_pass(False, True)
+#: (rotation, damping) -> the bond pass compiled for it
+BOND_PASSES = {
+    (True, False): _bond_pass_rotating,
+    (False, False): _bond_pass_fixed,
+    (True, True): _bond_pass_rotating_damped,
+    (False, True): _bond_pass_fixed_damped,
+}
+
+_OVERLOAD_JIT = {k: v for k, v in JIT.items() if k != "cache"}
+_DAMPING_MISMATCH = "damping must be consts.gamma > 0 (the bond pass with or without dashpots)"
+
+
+def bond_pass_for(rotation, damping, gamma, args):
+    """The bond pass of (rotation, damping) on ``args``; ``damping`` None: consts.gamma > 0
+    (``gamma``) decides, as it always does in effect (a given ``damping`` must agree with it).
+
+    Compiled, this is an overload that chooses at compile time where the flags are literals
+    (``kernels.jit.call_literal``): a kernel compiled for one (rotation, damping) then links
+    and compiles one of the four passes, not all four. The compile of the passes and of every
+    kernel that links them is most of a cold start (benchmarks/README.md), and a study's cases
+    mostly use one (rotating and damped: fracture and the default damping_ratio). Where the
+    flags are run-time values the four are compiled and chosen at run time. Without the jit
+    (NUMBA_DISABLE_JIT) this Python body runs."""
+    d = gamma > 0.0
+    if damping is not None and bool(damping) != d:
+        raise ValueError(_DAMPING_MISMATCH)
+    BOND_PASSES[bool(rotation), d](*args)
+
+
+@overload(bond_pass_for, prefer_literal=True, jit_options=_OVERLOAD_JIT)
+def _bond_pass_for(rotation, damping, gamma, args):
+    none = (types.NoneType, types.Omitted)
+    if isinstance(rotation, types.BooleanLiteral) and isinstance(damping, types.BooleanLiteral):
+        fn = BOND_PASSES[rotation.literal_value, damping.literal_value]
+        d = damping.literal_value
+
+        def fixed(rotation, damping, gamma, args):
+            if (gamma > 0.0) != d:
+                raise ValueError(_DAMPING_MISMATCH)
+            fn(*args)
+
+        return fixed
+    if isinstance(damping, none) or damping is None:  # None: gamma decides
+
+        def by_gamma(rotation, damping, gamma, args):
+            _chosen(rotation, gamma > 0.0, args)
+
+        return by_gamma
+
+    def checked(rotation, damping, gamma, args):
+        if damping != (gamma > 0.0):
+            raise ValueError(_DAMPING_MISMATCH)
+        _chosen(rotation, damping, args)
+
+    return checked
 
 
 @nb.njit(**JIT)
-def accumulate_bond_forces(slots, particles, consts, books, rotation, fracture, energy):
+def _chosen(rotation, damping, args):
+    if damping:
+        if rotation:
+            _bond_pass_rotating_damped(*args)
+        else:
+            _bond_pass_fixed_damped(*args)
+    elif rotation:
+        _bond_pass_rotating(*args)
+    else:
+        _bond_pass_fixed(*args)
+
+
+# inlined into its callers (numba's IR): a kernel of its own would be one more module that
+# links and compiles the bond pass again (benchmarks/README.md, the cold start)
+@nb.njit(inline="always", **JIT)
+def accumulate_bond_forces(
+    slots, particles, consts, books, rotation, fracture, energy, damping=None
+):
     """Add the forces and torques of every intact bond to particles.fx, .fy, .tau.
 
     Bundles: ``slots`` Slots, ``particles`` Particles, ``consts`` Constants, ``books`` Books (see
@@ -701,15 +775,7 @@ def accumulate_bond_forces(slots, particles, consts, books, rotation, fracture, 
     )
     if energy:
         books.row_virial[:] = 0.0
-    if consts.gamma > 0.0:
-        if rotation:
-            _bond_pass_rotating_damped(*args)
-        else:
-            _bond_pass_fixed_damped(*args)
-    elif rotation:
-        _bond_pass_rotating(*args)
-    else:
-        _bond_pass_fixed(*args)
+    bond_pass_for(rotation, damping, consts.gamma, args)
 
 
 @nb.njit(inline="always", **JIT)

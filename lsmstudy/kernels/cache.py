@@ -2,9 +2,10 @@
 marker's name imports ``kernels.jit``, and numba with it).
 
 The folder is named by a hash of the kernels' source and the numba version (see
-``lsmstudy.kernels``). A ``.warm`` file in it (``.warm-<checkout>`` where numba's own layout
-is in use, see ``_marker``) says that a warm-up compiled every kernel into it, so that a
-study's client can skip its own warm-up (1 to 2 s) when workers will only load.
+``lsmstudy.kernels``). A ``.warm-r<rotation>d<damping>`` file in it (``.warm-<checkout>-r..``
+where numba's own layout is in use, see ``_marker``) says that a warm-up compiled every kernel
+of that variant into it (``run.simulate.warm_up``), so that a study's client can skip its own
+warm-up (1 to 2 s) when workers will only load.
 """
 
 from __future__ import annotations
@@ -43,12 +44,18 @@ def _marker() -> str:
     return ".warm-" + hashlib.sha256(str(KERNELS.resolve()).encode()).hexdigest()[:12]
 
 
-def is_warm() -> bool:
-    return enabled() and (cache_dir() / _marker()).exists()
+def _variant_marker(variant) -> str:
+    rotation, damping = variant
+    return f"{_marker()}-r{int(bool(rotation))}d{int(bool(damping))}"
 
 
-def mark_warm() -> None:
+def is_warm(variants=((True, True),)) -> bool:
+    """A warm-up compiled the kernels of every one of these (rotation, damping) variants."""
+    return enabled() and all((cache_dir() / _variant_marker(v)).exists() for v in variants)
+
+
+def mark_warm(variant=(True, True)) -> None:
     if enabled():
         d = cache_dir()
         d.mkdir(parents=True, exist_ok=True)
-        (d / _marker()).touch()
+        (d / _variant_marker(variant)).touch()

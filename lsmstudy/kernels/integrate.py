@@ -262,6 +262,7 @@ def advance(
     fracture,
     contacts,
     measure,
+    damping=None,
 ):
     """Run up to n_steps steps; returns how many were completed.
 
@@ -273,6 +274,10 @@ def advance(
     ``measure`` the last step's bond pass fills books.chunk_sums (and counts[MEASURED]).
     """
     x, y, th, vx, vy, om, fx, fy, tq, inv_mass = particles
+    # the bond pass is compiled for ``rotation`` and ``damping`` as literals where the caller
+    # gives them so (kernels.jit.call_literal); every other kernel takes rotation as a run-time
+    # bool, and is compiled once for both values
+    rot = bool(rotation)
     counts = pairs.counts
     acc, chunk_fracture, chunk_breaks = books.acc, books.chunk_fracture, books.chunk_breaks
     chunk_damping = books.chunk_damping
@@ -300,7 +305,7 @@ def advance(
                 h=h,
                 inertia_ratio=inertia_ratio,
                 dt=dt,
-                rotation=rotation,
+                rotation=rot,
             )
             if contacts and skin_exceeded(
                 pairs.cand, counts[N_CAND], x, y, pairs.ref_x, pairs.ref_y, 0.5 * consts.skin
@@ -320,7 +325,9 @@ def advance(
                 for c in range(n_chunks):
                     chunk_fracture[c] = 0.0
             last = measure and done + 1 == n_steps
-            accumulate_bond_forces(slots, particles, consts, books, rotation, fracture, last)
+            accumulate_bond_forces(
+                slots, particles, consts, books, rotation, fracture, last, damping
+            )
             if last:
                 counts[MEASURED] = steps + 1
             if fracture:
@@ -344,16 +351,16 @@ def advance(
                     counts[NEEDED] = counts[N_PAIRS] + n_new
                     return done
                 acc[ACC_BREAKS] += n_new
-                process_breaks(slots, pairs, particles, consts, chunk_breaks, steps + 1, rotation)
+                process_breaks(slots, pairs, particles, consts, chunk_breaks, steps + 1, rot)
         if contacts and counts[N_PAIRS] > 0:
-            acc[ACC_CONTACT] = accumulate_contact_forces(pairs, particles, consts, ft_cap, rotation)
+            acc[ACC_CONTACT] = accumulate_contact_forces(pairs, particles, consts, ft_cap, rot)
         else:
             acc[ACC_CONTACT] = 0.0
         boundary_forces(fx, vx, rear_idx, consts.rear_impedance)
         f_piston = 0.0
         for q in range(piston_idx.shape[0]):
             f_piston -= fx[piston_idx[q]]
-        kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rotation)
+        kick(vx, vy, om, fx, fy, tq, inv_mass, h, inertia_ratio, rot)
         if consts.rear_impedance > 0.0:
             p_rear, ahead = rear_dashpot_power(particles, boundary, consts)
             acc[ACC_ABSORBED] += dt * p_rear
@@ -362,15 +369,13 @@ def advance(
             acc[ACC_PISTON] += h * consts.piston_velocity * (f_piston + acc[ACC_PISTON_FORCE])
             acc[ACC_PISTON_FORCE] = f_piston
         if contacts and consts.mu > 0.0 and counts[N_PAIRS] > 0:
-            acc[ACC_FRICTION] += dt * friction_power(pairs, particles, consts, rotation)
+            acc[ACC_FRICTION] += dt * friction_power(pairs, particles, consts, rot)
         counts[STAGE] = STAGE_START
         done += 1
         steps += 1
         counts[N_STEPS] = steps
         if guard_every > 0 and steps % guard_every == 0:
-            guard[GUARD_ERROR] = energy_error(
-                particles, slots, pairs, consts, books, guard, rotation
-            )
+            guard[GUARD_ERROR] = energy_error(particles, slots, pairs, consts, books, guard, rot)
             if not guard[GUARD_ERROR] <= guard[GUARD_TOLERANCE]:  # NaN fails too
                 counts[GUARD_STOP] = 1
                 return done
@@ -459,7 +464,9 @@ def energy_error(particles, slots, pairs, consts, books, guard, rotation):
 
 
 @nb.njit(**JIT)
-def recompute_forces(particles, slots, pairs, consts, boundary, books, rotation, contacts):
+def recompute_forces(
+    particles, slots, pairs, consts, boundary, books, rotation, contacts, damping=None
+):
     """Forces of the present state, without fracture (the start of a run, or after an edit).
 
     Uses the pair list as it stands (build it first with ``rebuild_pairs``); books the
@@ -467,6 +474,7 @@ def recompute_forces(particles, slots, pairs, consts, boundary, books, rotation,
     """
     fx, fy, tq = particles.fx, particles.fy, particles.tau
     acc = books.acc
+    rot = bool(rotation)  # run-time for all but the bond pass (see ``advance``)
     ft_cap = friction_cap(consts.mass, consts.dt)
     fx[:] = 0.0
     fy[:] = 0.0
@@ -483,14 +491,14 @@ def recompute_forces(particles, slots, pairs, consts, boundary, books, rotation,
     # the dashpots' new forces go to books.slot_damping; what they will dissipate is booked by
     # the next bond pass, and nothing here (what the ledger reports does not move): the old
     # forces' next half-kick is not to come
-    # bool(): a literal flag would compile a second copy of the four bond passes (numba
-    # specialises a call on Literal[bool]); advance passes run-time flags, of type bool
+    # bool(): a literal fracture or energy flag would compile a second copy of the bond pass
+    # (numba specialises a call on Literal[bool]); advance passes run-time ones, of type bool
     no, yes = bool(False), bool(True)  # noqa: UP018
-    accumulate_bond_forces(slots, particles, consts, scratch, rotation, no, yes)
+    accumulate_bond_forces(slots, particles, consts, scratch, rotation, no, yes, damping)
     pairs.counts[MEASURED] = pairs.counts[N_STEPS]
     acc[ACC_CONTACT] = 0.0
     if contacts and pairs.counts[N_PAIRS] > 0:
-        acc[ACC_CONTACT] = accumulate_contact_forces(pairs, particles, consts, ft_cap, rotation)
+        acc[ACC_CONTACT] = accumulate_contact_forces(pairs, particles, consts, ft_cap, rot)
     boundary_forces(fx, particles.vx, boundary.rear_idx, consts.rear_impedance)
     f_piston = 0.0
     for q in range(boundary.piston_idx.shape[0]):

@@ -90,3 +90,47 @@ JIT = {
     "boundscheck": False,
     "cache": CACHE,
 }
+
+
+_ENTRIES: dict = {}
+
+
+def _params(kernel) -> tuple[str, ...]:
+    import inspect
+
+    fn = getattr(kernel, "py_func", kernel)
+    names = _PARAMS.get(fn)
+    if names is None:
+        names = _PARAMS[fn] = tuple(inspect.signature(fn).parameters)
+    return names
+
+
+_PARAMS: dict = {}
+
+
+def call_literal(kernel, literal: tuple[str, ...], **kwargs):
+    """``kernel(**kwargs)``, compiled with the parameters named in ``literal`` typed as their
+    values (numba's Literal types; bools), the others as numba types them.
+
+    Every parameter is given. A kernel that passes such a flag on passes it as a literal, so
+    each kernel on the way is compiled for that value: ``bonds.bond_pass_for`` then links one
+    bond pass, not four (the four are most of a cold compile: benchmarks/README.md), and a
+    run compiles only the (rotation, damping) it uses. Numba's dispatcher types a Python bool
+    as ``bool``, never as a literal, so this compiles (or loads from the cache) the literal
+    signature itself and calls its entry point; both are kept per kernel and signature."""
+    if not hasattr(kernel, "compile"):  # NUMBA_DISABLE_JIT: the Python function
+        return kernel(**kwargs)
+    names = _params(kernel)
+    if set(kwargs) != set(names):
+        raise TypeError(f"call_literal needs every parameter of {kernel.__name__}: {names}")
+    args = tuple(kwargs[n] for n in names)
+    from numba import typeof, types
+
+    sig = tuple(
+        types.literal(bool(a)) if n in literal else typeof(a)
+        for n, a in zip(names, args, strict=True)
+    )
+    entry = _ENTRIES.get((kernel, sig))
+    if entry is None:
+        entry = _ENTRIES[kernel, sig] = kernel.compile(sig)
+    return entry(*args)

@@ -84,6 +84,7 @@ def advance_recording(
     out,
     log,
     n_log,
+    damping=None,
 ):
     """Steps up to step ``stop``, sampling every step that is a multiple of ``per_sample`` or
     is ``n_max`` into log[n_log:]; returns (REACHED, SERVE or INVALID, rows of ``log`` filled).
@@ -119,6 +120,7 @@ def advance_recording(
             fracture=fracture,
             contacts=contacts,
             measure=sampled,
+            damping=damping,
         )
         steps = counts[N_STEPS]
         if done < n:
@@ -137,6 +139,7 @@ def advance_recording(
             rear_idx=boundary.rear_idx,
             probes=probes,
             out=out,
+            damping=damping,
         )
         row = log[n_log]
         n_log += 1

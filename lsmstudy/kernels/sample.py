@@ -67,7 +67,7 @@ def _kinetic_chunk(lo, hi, vx, vy, om, mass, inertia, rotation):
 @nb.njit(parallel=True, **JIT)
 def _chunks(particles, slots, consts, target, parts, rotation):
     for ch in nb.prange(slots.chunk_rows.shape[0] - 1):
-        if rotation:
+        if rotation:  # a constant flag: the kinetic sums' vector code (and their bits)
             _one_chunk(ch, particles, slots, consts, target, parts, True)
         else:
             _one_chunk(ch, particles, slots, consts, target, parts, False)
@@ -102,8 +102,8 @@ def _one_chunk(ch, particles, slots, consts, target, parts, rotation):
     parts[ch, 2] = 1.0 if bad == 0 else 0.0
 
 
-@nb.njit(**JIT)
-def _measure(particles, slots, consts, books, rotation):
+@nb.njit(inline="always", **JIT)  # see bonds.accumulate_bond_forces
+def _measure(particles, slots, consts, books, rotation, damping=None):
     """Per chunk (strain energy, smallest squared bond length) of the present state: the force
     pass with ``energy``, into scratch forces and books, so that nothing of the state or of
     ``books`` changes (no fracture: a sample breaks nothing)."""
@@ -130,24 +130,24 @@ def _measure(particles, slots, consts, books, rotation):
         books.slot_damping.copy(),  # the dashpots' g: the pass writes it
         np.zeros_like(books.chunk_damping),
     )
-    # bool(): a literal flag would compile a second copy of the four bond passes (numba
-    # specialises a call on Literal[bool]); advance passes run-time flags, of type bool
+    # bool(): a literal fracture or energy flag would compile a second copy of the bond pass
+    # (numba specialises a call on Literal[bool]); advance passes run-time ones, of type bool
     no, yes = bool(False), bool(True)  # noqa: UP018
-    accumulate_bond_forces(slots, scratch, consts, measured, rotation, no, yes)
+    accumulate_bond_forces(slots, scratch, consts, measured, rotation, no, yes, damping)
     return sums
 
 
-@nb.njit(**JIT)
-def chunk_sums(particles, slots, pairs, consts, books, target, rotation):
+@nb.njit(inline="always", **JIT)  # see bonds.accumulate_bond_forces
+def chunk_sums(particles, slots, pairs, consts, books, target, rotation, damping=None):
     """(kinetic, strain, broken target bonds, min squared bond length, all finite) over the
     lattice, summed in chunk order; the strain and bond length from the last force pass where
     it measured them (counts[MEASURED] is this step), else from such a pass run here."""
     n_chunks = slots.chunk_rows.shape[0] - 1
     parts = np.zeros((n_chunks, 5))
-    _chunks(particles, slots, consts, target, parts, rotation)
+    _chunks(particles, slots, consts, target, parts, bool(rotation))  # one _chunks for both
     sums = books.chunk_sums
     if pairs.counts[MEASURED] != pairs.counts[N_STEPS]:
-        sums = _measure(particles, slots, consts, books, rotation)
+        sums = _measure(particles, slots, consts, books, rotation, damping)
     for ch in range(n_chunks):
         parts[ch, 3] = sums[ch, 0]
         parts[ch, 4] = sums[ch, 1]
@@ -237,14 +237,17 @@ def pair_sums(pairs, particles, consts, slab, n_probes):
 
 
 @nb.njit(**JIT)
-def take(particles, slots, pairs, consts, books, rotation, contacts, target, rear_idx, probes, out):
+def take(
+    particles, slots, pairs, consts, books, rotation, contacts, target, rear_idx, probes, out,
+    damping=None,
+):  # fmt: skip
     """One sample into ``out`` (see the module docstring); ``probes`` the Probes bundle
     (``kernels.state``). Where each probe's particles are whole lattice rows and the last force
     pass measured them, the bonds' virial is read from books.row_virial."""
     members, member_start, slab = probes.members, probes.member_start, probes.slab
     probe_slots, weights, slot_start = probes.slots, probes.weights, probes.slot_start
     rows, row_start = probes.rows, probes.row_start
-    sums = chunk_sums(particles, slots, pairs, consts, books, target, rotation)
+    sums = chunk_sums(particles, slots, pairs, consts, books, target, rotation, damping)
     out[S_KINETIC] = sums[0]
     out[S_STRAIN] = sums[1]
     out[S_BROKEN] = sums[2]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lsmstudy.kernels.jit import call_literal
 from lsmstudy.kernels.sample import (
     S_BROKEN,
     S_FINITE,
@@ -32,6 +33,7 @@ from lsmstudy.kernels.state import (
     ledger_error,
 )
 from lsmstudy.run.diagnostics import make_probes
+from lsmstudy.run.simulation import LITERAL
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
 SERIES = ("free_surface_velocity", *ENERGY_TERMS, "energy_error", "damage_fraction")
@@ -146,7 +148,9 @@ class Recorder:
         which the checks inside the compiled loop update too: one state for both."""
         sc = sim.scene
         out = self._out
-        take(
+        call_literal(
+            take,
+            LITERAL,
             particles=sim.particles,
             slots=sim.slots,
             pairs=sim.contacts,
@@ -158,6 +162,7 @@ class Recorder:
             rear_idx=sim.boundary.rear_idx,
             probes=self.probe_arrays,
             out=out,
+            damping=sim.damping,
         )
         acc = sim.books.acc
         en = {
@@ -199,7 +204,9 @@ class Recorder:
         n_log = 0
         limit = 0.5 * sc.springs.d  # Simulation.check_validity's
         while True:
-            code, n_log = advance_recording(
+            code, n_log = call_literal(
+                advance_recording,
+                LITERAL,
                 stop=stop,
                 per_sample=per_sample,
                 n_max=n_max,
@@ -222,6 +229,7 @@ class Recorder:
                 out=self._out,
                 log=log,
                 n_log=n_log,
+                damping=sim.damping,
             )
             sim.step = int(sim.contacts.counts[N_STEPS])
             sim.time = sim.step * sc.dt

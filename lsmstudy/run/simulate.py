@@ -1,8 +1,8 @@
 """One case from a mapping to its outputs: resolve, build, compile once, run, and the Dataset.
 
 ``simulate(case)`` returns an xarray Dataset; ``run_case(case)`` the same outputs as plain
-numpy (what a study's workers send back); ``warm_up()`` compiles every kernel (or loads it
-from the on-disk cache) on a tiny scene, once per process.
+numpy (what a study's workers send back); ``warm_up()`` compiles every kernel of a variant
+(rotation, damping) (or loads it from the on-disk cache) on a tiny scene, once per process.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from lsmstudy.model.strip import strip_case
 from lsmstudy.run.strip import check_strip, expand
 from lsmstudy.run.threads import _COMPILE_TIME
 
-#: the tiny case that compiles every kernel (rotation, damping, probes and a flyer on), and that
-#: a worker runs first to pay its one-time costs (converge's measured task)
+#: the tiny case that compiles every kernel of its variant (rotation, damping, probes and a
+#: flyer on), and that a worker runs first to pay its one-time costs (converge's measured task)
 WARM_UP_CASE = {
     "sample": {"length": 60e-6, "width": 40e-6, "particle_diameter": 10e-6},
     "drive": {"kind": "flyer", "thickness": 20e-6, "velocity": 10.0},
@@ -27,35 +27,58 @@ WARM_UP_CASE = {
     "outputs": {"n_probes": 1},
 }
 
+#: the variants the kernels are compiled for, (rotation, damping) (``kernels.jit.call_literal``)
+ALL_VARIANTS = ((True, True), (True, False), (False, True), (False, False))
+#: what a case with the defaults runs: rotation (fracture) and the bond dashpots
+DEFAULT_VARIANT = (True, True)
 
-def warm_up() -> float:
-    """Compile (or load from the numba cache) every kernel on a tiny scene; returns seconds."""
+_WARM: set[tuple[bool, bool]] = set()
+
+
+def variant(case: Mapping[str, Any]) -> tuple[bool, bool]:
+    """(rotation, damping) of a resolved case: the bond pass and the kernels its run compiles
+    (``kernels.bonds.bond_pass_for``); the scene's ``rotation`` and ``constants.gamma > 0``."""
+    from lsmstudy.model.scene import switches
+
+    return bool(switches(dict(case))[0]), bool(case["numerics"]["damping_ratio"] > 0.0)
+
+
+def warm_up_case(rotation: bool, damping: bool) -> dict:
+    """WARM_UP_CASE for one variant: without rotation the scene is y-uniform and does not
+    fracture (auto would turn rotation off there, and an explicit false is refused elsewhere)."""
+    num = {**WARM_UP_CASE["numerics"], "rotation": rotation}
+    if not damping:
+        num["damping_ratio"] = 0.0
+    case = {**WARM_UP_CASE, "numerics": num}
+    if not rotation:
+        case["fracture"] = {"criterion": "none"}
+    return case
+
+
+def warm_up(which=(DEFAULT_VARIANT,)) -> float:
+    """Compile (or load from the numba cache) every kernel of these variants ((rotation,
+    damping) pairs; ``ALL_VARIANTS`` for all) on a tiny scene, once per process and variant;
+    returns the seconds this call took. ``run.threads.compile_time`` keeps the process's sum."""
+    from lsmstudy.kernels.cache import mark_warm
     from lsmstudy.run.simulation import Simulation
 
-    if _COMPILE_TIME:
-        return 0.0
     t0 = _time.perf_counter()
-    scene = build_scene(resolve_case(WARM_UP_CASE))
-    Simulation(scene).run(compiled_samples=False)  # the samples of a large scene, in Python
-    sim = Simulation(scene)
-    sim.run(compiled_samples=True)  # and a small scene's, inside the compiled loop
-    # the energy guard's kernel, which a run this short never reaches (every GUARD_EVERY steps)
-    from lsmstudy.kernels import integrate
-
-    integrate.energy_error(
-        sim.particles,
-        sim.slots,
-        sim.contacts,
-        sim.constants,
-        sim.books,
-        sim.guard,
-        sim.scene.rotation,
-    )
-    _COMPILE_TIME.append(_time.perf_counter() - t0)
-    from lsmstudy.kernels.cache import mark_warm
-
-    mark_warm()
-    return _COMPILE_TIME[0]
+    for rotation, damping in which:
+        key = (bool(rotation), bool(damping))
+        if key in _WARM:
+            continue
+        scene = build_scene(resolve_case(warm_up_case(*key)))
+        Simulation(scene).run(compiled_samples=False)  # the samples of a large scene, in Python
+        sim = Simulation(scene)
+        sim.run(compiled_samples=True)  # and a small scene's, inside the compiled loop
+        _WARM.add(key)
+        mark_warm(key)
+    dt = _time.perf_counter() - t0
+    if _COMPILE_TIME:
+        _COMPILE_TIME[0] += dt
+    else:
+        _COMPILE_TIME.append(dt)
+    return dt
 
 
 def run_case(
@@ -72,7 +95,7 @@ def run_case(
     resolved = resolve_case(case)
     strip = case_strip(resolved)
     scene = build_scene(resolved if strip is None else strip_case(resolved, strip))
-    warm_up()
+    warm_up((variant(resolved),))
     from lsmstudy.run.simulation import Simulation
 
     sim = Simulation(scene, threads=threads)

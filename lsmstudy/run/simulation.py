@@ -16,6 +16,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from lsmstudy.kernels.jit import call_literal
 from lsmstudy.kernels.state import (
     ACC_CONTACT,
     GUARD_ERROR,
@@ -41,6 +42,9 @@ from lsmstudy.run.validity import check_validity
 # steps (every bond's exact geometry): every 256 steps it costs about 1 % of a run
 # (benchmarks/kernel.py); the samples (every output interval) are checked as well
 GUARD_EVERY = 256
+
+# the flags the kernels are compiled for by value (``kernels.jit.call_literal``)
+LITERAL = ("rotation", "damping")
 
 
 def _kernels():
@@ -99,6 +103,11 @@ class Simulation:
     counts = property(lambda self: self.contacts.counts)
 
     @property
+    def damping(self) -> bool:
+        """The bond dashpots are on (the damped bond pass: ``kernels.bonds.bond_pass_for``)."""
+        return bool(self.constants.gamma > 0.0)
+
+    @property
     def n_pairs(self) -> int:
         return int(self.contacts.counts[N_PAIRS])
 
@@ -134,15 +143,18 @@ class Simulation:
                 self.contacts, self.particles, self.slots, self.constants
             ):
                 self._grow_pairs()
-        integ.recompute_forces(
-            self.particles,
-            self.slots,
-            self.contacts,
-            self.constants,
-            self.boundary,
-            self.books,
-            sc.rotation,
-            sc.contacts,
+        call_literal(
+            integ.recompute_forces,
+            LITERAL,
+            particles=self.particles,
+            slots=self.slots,
+            pairs=self.contacts,
+            consts=self.constants,
+            boundary=self.boundary,
+            books=self.books,
+            rotation=sc.rotation,
+            contacts=sc.contacts,
+            damping=self.damping,
         )
 
     def advance(self, n_steps: int, measure: bool = False) -> None:
@@ -156,7 +168,9 @@ class Simulation:
         sc = self.scene
         done = 0
         while done < n_steps:
-            done += integ.advance(
+            done += call_literal(
+                integ.advance,
+                LITERAL,
                 n_steps=n_steps - done,
                 particles=self.particles,
                 slots=self.slots,
@@ -170,6 +184,7 @@ class Simulation:
                 fracture=sc.fracture,
                 contacts=sc.contacts,
                 measure=measure,
+                damping=self.damping,
             )
             self.serve_loop()
         self.step += n_steps

@@ -340,6 +340,13 @@ def worker_count(n_tasks: int, workers: int | None, cores: int) -> tuple[int, st
     return n, note
 
 
+def _variant_names(needed) -> str:
+    """("rotation, damped", ...) of (rotation, damping) pairs, for the log."""
+    return "; ".join(
+        f"{'rotation' if r else 'no rotation'}, {'damped' if d else 'undamped'}" for r, d in needed
+    )
+
+
 def _cluster(n_todo, workers, scheduler, threads, echo, connect_timeout=20.0):
     """A client on the given scheduler, or on a local cluster of processes."""
     from distributed import Client, LocalCluster
@@ -411,7 +418,7 @@ def _run_cases(
     from lsmstudy.kernels.cache import enabled as cache_enabled
     from lsmstudy.kernels.cache import is_warm
     from lsmstudy.run.dataset import write_netcdf
-    from lsmstudy.run.simulate import warm_up
+    from lsmstudy.run.simulate import variant, warm_up
     from lsmstudy.study.combine import reduced
 
     t0 = time.perf_counter()
@@ -423,13 +430,14 @@ def _run_cases(
             "LSMSTUDY_NUMBA_CACHE=0: every worker process compiles the numba kernels itself "
             "before its first case (leave the cache on for studies)"
         )
-    elif not scheduler and not is_warm():
-        # compile the kernels once here, so that the workers only load them from the cache
+    elif not scheduler and not is_warm(needed := sorted({variant(c.case) for c in todo})):
+        # compile the kernels once here, so that the workers only load them from the cache;
+        # only the variants (rotation, damping) these cases run
         echo(
-            "compiling the numba kernels into the cache (once per lsmstudy version and "
-            "machine; the workers then load them)"
+            "compiling the numba kernels into the cache (once per lsmstudy version, machine "
+            f"and variant; the workers then load them): {_variant_names(needed)}"
         )
-        echo(f"compiled in {warm_up():.0f} s")
+        echo(f"compiled in {warm_up(needed):.0f} s")
     client, cluster, per_case = _cluster(
         len(todo), workers, scheduler, threads, echo, connect_timeout
     )
