@@ -93,6 +93,7 @@ JIT = {
 
 
 _ENTRIES: dict = {}
+_PARAMS: dict = {}
 
 
 def _params(kernel) -> tuple[str, ...]:
@@ -105,25 +106,46 @@ def _params(kernel) -> tuple[str, ...]:
     return names
 
 
-_PARAMS: dict = {}
+def _memo_key(literal: bool, a):
+    """What of an argument decides its numba type, cheaply: a scalar's kind (and a literal's
+    value), else the object itself (by id: the memo keeps it alive, so the id is its own)."""
+    if isinstance(a, bool):
+        return ("b", a if literal else None)
+    if isinstance(a, int):
+        return ("i",)
+    if isinstance(a, float):
+        return ("f",)
+    if a is None:
+        return ("n",)
+    return id(a)
 
 
-def call_literal(kernel, literal: tuple[str, ...], **kwargs):
+def call_literal(kernel, literal: tuple[str, ...], memo: dict | None = None, **kwargs):
     """``kernel(**kwargs)``, compiled with the parameters named in ``literal`` typed as their
     values (numba's Literal types; bools), the others as numba types them.
 
     Every parameter is given. A kernel that passes such a flag on passes it as a literal, so
     each kernel on the way is compiled for that value: ``bonds.bond_pass_for`` then links one
-    bond pass, not four (the four are most of a cold compile: benchmarks/README.md), and a
+    bond pass, not four (the four were most of a cold compile: benchmarks/README.md), and a
     run compiles only the (rotation, damping) it uses. Numba's dispatcher types a Python bool
     as ``bool``, never as a literal, so this compiles (or loads from the cache) the literal
-    signature itself and calls its entry point; both are kept per kernel and signature."""
+    signature itself and calls its entry point; both are kept per kernel and signature.
+
+    Typing the arguments costs about a millisecond for the bundles (numba's ``typeof`` of a
+    namedtuple of arrays, in Python); ``memo``, a dict that lives as long as the arguments do
+    (a Simulation's), keeps each call's entry point under the arguments' identities, so a
+    loop that calls again with the same bundles skips it."""
     if not hasattr(kernel, "compile"):  # NUMBA_DISABLE_JIT: the Python function
         return kernel(**kwargs)
     names = _params(kernel)
     if set(kwargs) != set(names):
         raise TypeError(f"call_literal needs every parameter of {kernel.__name__}: {names}")
     args = tuple(kwargs[n] for n in names)
+    if memo is not None:
+        key = (kernel, tuple(_memo_key(n in literal, a) for n, a in zip(names, args, strict=True)))
+        hit = memo.get(key)
+        if hit is not None:
+            return hit[1](*args)
     from numba import typeof, types
 
     sig = tuple(
@@ -133,4 +155,8 @@ def call_literal(kernel, literal: tuple[str, ...], **kwargs):
     entry = _ENTRIES.get((kernel, sig))
     if entry is None:
         entry = _ENTRIES[kernel, sig] = kernel.compile(sig)
+    if memo is not None:
+        if len(memo) > 32:  # grown pair buffers leave old keys: drop them now and then
+            memo.clear()
+        memo[key] = (args, entry)  # the arguments kept: their ids stay theirs
     return entry(*args)

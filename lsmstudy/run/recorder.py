@@ -151,6 +151,7 @@ class Recorder:
         call_literal(
             take,
             LITERAL,
+            sim._calls,
             particles=sim.particles,
             slots=sim.slots,
             pairs=sim.contacts,
@@ -207,6 +208,7 @@ class Recorder:
             code, n_log = call_literal(
                 advance_recording,
                 LITERAL,
+                sim._calls,
                 stop=stop,
                 per_sample=per_sample,
                 n_max=n_max,

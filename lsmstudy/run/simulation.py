@@ -87,6 +87,7 @@ class Simulation:
         self.target_bond = (state == 1) & scene.is_target[lat.bond_i] & scene.is_target[lat.bond_j]
         self.n_target_bonds0 = int(np.count_nonzero(self.target_bond))
         self.n_bonds0 = int(np.count_nonzero(state == 1))
+        self._calls: dict = {}  # the kernels' entry points by their arguments (call_literal)
 
     # the arrays by their names (kernels.state.Particles)
     x = property(lambda self: self.particles.x)
@@ -146,6 +147,7 @@ class Simulation:
         call_literal(
             integ.recompute_forces,
             LITERAL,
+            self._calls,
             particles=self.particles,
             slots=self.slots,
             pairs=self.contacts,
@@ -171,6 +173,7 @@ class Simulation:
             done += call_literal(
                 integ.advance,
                 LITERAL,
+                self._calls,
                 n_steps=n_steps - done,
                 particles=self.particles,
                 slots=self.slots,
