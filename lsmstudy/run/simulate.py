@@ -58,15 +58,16 @@ def warm_up_case(rotation: bool, damping: bool) -> dict:
 def warm_up(which=(DEFAULT_VARIANT,)) -> float:
     """Compile (or load from the numba cache) every kernel of these variants ((rotation,
     damping) pairs; ``ALL_VARIANTS`` for all) on a tiny scene, once per process and variant;
-    returns the seconds this call took. ``run.threads.compile_time`` keeps the process's sum."""
+    returns the seconds this call took (0 where all were done). ``run.threads.compile_time``
+    keeps the process's sum, the same for every case of a variant compiled before."""
     from lsmstudy.kernels.cache import mark_warm
     from lsmstudy.run.simulation import Simulation
 
     t0 = _time.perf_counter()
-    for rotation, damping in which:
-        key = (bool(rotation), bool(damping))
-        if key in _WARM:
-            continue
+    new = [(bool(r), bool(d)) for r, d in which if (bool(r), bool(d)) not in _WARM]
+    if not new:  # the process's compile_time stays what it was
+        return 0.0
+    for key in new:
         scene = build_scene(resolve_case(warm_up_case(*key)))
         Simulation(scene).run(compiled_samples=False)  # the samples of a large scene, in Python
         sim = Simulation(scene)

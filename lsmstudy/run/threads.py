@@ -10,7 +10,7 @@ _COMPILE_TIME: list[float] = []
 
 
 def compile_time() -> float:
-    """Seconds this process's warm-up took (NaN before it ran)."""
+    """Seconds this process's warm-ups took, every variant they compiled (NaN before one ran)."""
     return _COMPILE_TIME[0] if _COMPILE_TIME else float("nan")
 
 
