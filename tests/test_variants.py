@@ -110,3 +110,37 @@ def test_a_default_case_runs_the_default_variant_compiled_for_it():
         integrate.advance.signatures
     )
     assert np.isfinite(sim.x).all()
+
+
+def test_the_memo_keys_an_array_by_what_numba_types_it_by():
+    from numba import typeof
+
+    from lsmstudy.kernels.jit import _memo_key
+
+    base = np.zeros((4, 6))
+    ro = base.copy()
+    ro.setflags(write=False)
+    arrays = [
+        base,
+        np.ones((4, 6)),  # another array of the same type: the same key
+        base.astype(np.float32),
+        base.astype(np.int64),
+        np.asfortranarray(base),
+        base[:, ::2],  # neither C nor F contiguous
+        base[0],
+        base.ravel(),
+        ro,
+        np.zeros(5, np.uint8),
+    ]
+    for a in arrays:
+        for b in arrays:
+            assert (_memo_key(False, a) == _memo_key(False, b)) == (typeof(a) == typeof(b)), (
+                typeof(a),
+                typeof(b),
+            )
+    # scalars by kind, a literal flag by its value too, anything else by identity
+    assert _memo_key(True, True) != _memo_key(True, False)
+    assert _memo_key(False, True) == _memo_key(False, False)
+    assert _memo_key(False, 3) == _memo_key(False, 4) != _memo_key(False, 4.0)
+    t = (base,)
+    assert _memo_key(False, t) == id(t) != _memo_key(False, (base,))

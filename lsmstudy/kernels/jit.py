@@ -17,6 +17,7 @@ source. ``LSMSTUDY_NUMBA_CACHE=0`` turns the cache off.
 import os
 
 import numba
+import numpy as np
 
 from lsmstudy.kernels.cache import cache_dir, enabled
 
@@ -108,7 +109,12 @@ def _params(kernel) -> tuple[str, ...]:
 
 def _memo_key(literal: bool, a):
     """What of an argument decides its numba type, cheaply: a scalar's kind (and a literal's
-    value), else the object itself (by id: the memo keeps it alive, so the id is its own)."""
+    value), an array's dtype, dimensions, layout, writeability and alignment (what numba's
+    ``typeof`` reads of it), else the object itself (by id: the memo keeps it alive, so the id
+    is its own)."""
+    if type(a) is np.ndarray:
+        f = a.flags
+        return ("a", a.dtype, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
     if isinstance(a, bool):
         return ("b", a if literal else None)
     if isinstance(a, int):
