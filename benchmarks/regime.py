@@ -36,7 +36,7 @@ from lsmstudy.kernels.jit import call_literal
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run.simulate import warm_up
-from lsmstudy.run.simulation import Simulation
+from lsmstudy.run.simulation import LITERAL, Simulation
 
 # the thread count asked for, held (run.threads.Governor would move it on a loaded machine)
 os.environ.setdefault("LSMSTUDY_GOVERNOR", "0")
@@ -127,7 +127,7 @@ def profile(sim: Simulation, threads: int, steps: int = 50) -> None:
         s.state[:] = save  # the same bonds break in every timed call
         call_literal(
             bonds.accumulate_bond_forces,
-            ("rotation", "damping"),
+            LITERAL,
             slots=s,
             particles=par,
             consts=k,

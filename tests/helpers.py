@@ -13,7 +13,7 @@ from lsmstudy.kernels.state import N_ACC, Books, Constants, Particles, Slots
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.materials import PRESETS, springs
 from lsmstudy.model.scene import assemble_scene
-from lsmstudy.run.simulation import Simulation
+from lsmstudy.run.simulation import LITERAL, Simulation
 
 ALUMINA = PRESETS["alumina"]
 D = 10e-6  # particle diameter of the test lattices [m]
@@ -55,7 +55,7 @@ def bond_kernel(
     # compiled for its (rotation, damping), as a run compiles it (kernels.jit.call_literal)
     call_literal(
         accumulate_bond_forces,
-        ("rotation", "damping"),
+        LITERAL,
         slots=slots(lat, state, limit),
         particles=par,
         consts=con,

@@ -183,10 +183,11 @@ def test_kinetic_energy_sums_each_particle_with_its_mass():
     # the compiled sample (the recorder's) sums the same, chunk by chunk
     from lsmstudy.kernels.jit import call_literal
     from lsmstudy.kernels.sample import chunk_sums
+    from lsmstudy.run.simulation import LITERAL
 
     sums = call_literal(
         chunk_sums,
-        ("rotation", "damping"),
+        LITERAL,
         particles=sim.particles,
         slots=sim.slots,
         pairs=sim.contacts,

@@ -13,7 +13,7 @@ from lsmstudy.kernels.jit import call_literal
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.scene import build_scene
 from lsmstudy.run.simulate import ALL_VARIANTS, DEFAULT_VARIANT, variant, warm_up_case
-from lsmstudy.run.simulation import Simulation
+from lsmstudy.run.simulation import LITERAL, Simulation
 
 ARGS = types.UniTuple(types.float64, 2)  # the bond pass's arguments: their types do not matter
 
@@ -59,7 +59,7 @@ def test_a_damping_flag_that_contradicts_gamma_is_refused():
     with pytest.raises(ValueError, match="gamma > 0"):
         call_literal(
             bonds.accumulate_bond_forces,
-            ("rotation", "damping"),
+            LITERAL,
             slots=sim.slots,
             particles=sim.particles,
             consts=sim.constants,
