@@ -7,7 +7,7 @@ import pytest
 from helpers import D, bond_kernel, constants, kernel_forces, particles, slots
 from reference import bond_damping_reference, bond_forces_reference
 
-from lsmstudy.kernels.bonds import asin_series, bond_energy, rel_angle
+from lsmstudy.kernels.bonds import WRAP_LIMIT, asin_series, bond_energy, rel_angle, wrap_angle
 from lsmstudy.model.lattice import triangular_lattice
 
 
@@ -217,6 +217,36 @@ def test_counter_rotation_beyond_pi_does_not_jump_the_shear(alumina_springs):
         fx, fy, tq = kernel_forces(lat, x, y, np.array([a, -a]), s)
         np.testing.assert_allclose(fx, ref[0], atol=1e-12 * s.k_n * D)
         np.testing.assert_allclose(tq, ref[2], atol=1e-12 * s.k_n * D * D)
+
+
+def test_a_shear_turn_is_the_same_past_pi_and_2_pi_less(alumina_springs):
+    """theta_i + theta_j and theta_i + theta_j - 2 pi give the same shear. Past WRAP_LIMIT the
+    row loop hands the slot to the exact path, which wraps; below it the loop takes the angle as
+    it is: without that hand-over, 3.5 rad would be a shear of 3.5 rad, not of 3.5 - 2 pi."""
+    s = alumina_springs
+    lat = triangular_lattice(0, 1, 2, D, periodic=False)
+    x, y = lat.x.copy(), lat.y.copy()
+    y[1] += 0.001 * D
+    for a in (2.9, 3.1, 3.5, 5.0, 9.0):
+        fx, fy, tq = kernel_forces(lat, x, y, np.array([a / 2, a / 2]), s)
+        b = a - 2 * math.pi  # the same turn: one of the two paths each side of WRAP_LIMIT
+        rfx, rfy, rtq = kernel_forces(lat, x, y, np.array([b / 2, b / 2]), s)
+        scale = s.k_n * D
+        np.testing.assert_allclose(fx, rfx, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(fy, rfy, rtol=0, atol=1e-12 * scale)
+        np.testing.assert_allclose(tq, rtq, rtol=0, atol=1e-12 * scale * D)
+        assert np.abs(tq).max() > 1e-3 * scale * D  # a sheared bond: the torque is there
+    assert 2.9 < WRAP_LIMIT < 3.1  # the loop above crosses it
+
+
+def test_wrap_angle_is_in_range_and_the_same_angle():
+    rng = np.random.default_rng(2)
+    for a in np.concatenate([rng.uniform(-50, 50, 2000), [0.0, math.pi - 1e-9, -math.pi, 7.0]]):
+        w = wrap_angle(a)
+        assert -math.pi <= w < math.pi + 1e-15
+        k = (a - w) / (2 * math.pi)
+        assert abs(k - round(k)) < 1e-12
+    assert wrap_angle(1.0) == 1.0 and wrap_angle(-3.0) == -3.0  # the identity inside the range
 
 
 def test_series_and_exact_angle_match_libm():

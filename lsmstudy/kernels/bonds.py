@@ -31,6 +31,10 @@ from lsmstudy.kernels.jit import JIT
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 SERIES_LIMIT = 0.05  # |sin(alpha)| up to which the asin series below is exact to round-off
+# |2 alpha - theta_i - theta_j| up to which the series path takes the angle as it is, with no
+# wrap: wrap_angle is the identity there, to the bit. A larger one (3 rad of shear, far past
+# any bond's strength, so met only with fracture off) goes to the exact path, which wraps
+WRAP_LIMIT = 3.0
 SLOT_COS = np.array([0.0, math.cos(math.pi / 6), math.cos(math.pi / 6)])
 SLOT_SIN = np.array([1.0, 0.5, -0.5])
 
@@ -89,8 +93,9 @@ def slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation):
 @nb.njit(inline="always", **JIT)
 def _pair(rx, ry, thsum, c0, s0, st, k_n, k_s, wn, l0, rotation):
     """Series-path force of one slot: (gx, gy, torque, strain energy, criterion energy, needs
-    exact path, 1/l). The criterion energy is ``wn E_n + E_s`` with wn = E_s* / E_n* (the
-    two failure energies, docs/model.md section 4): with wn = 1 the strain energy's bits.
+    exact path (outside the series, or a turn past WRAP_LIMIT), 1/l). The criterion energy is
+    ``wn E_n + E_s`` with wn = E_s* / E_n* (the two failure energies, docs/model.md section 4):
+    with wn = 1 the strain energy's bits.
 
     Scalars only: an array argument here would cost reference counting on every slot and keep
     the row loops from vectorising. st is 1 for an intact bond, 0 otherwise (a multiplier, not
@@ -103,7 +108,9 @@ def _pair(rx, ry, thsum, c0, s0, st, k_n, k_s, wn, l0, rotation):
     s = (c0 * ry - s0 * rx) * il
     a = 2.0 * asin_series(s)
     if rotation:
-        a = wrap_angle(a - thsum)
+        # no wrap here (see WRAP_LIMIT): the wrap's quotient, floor and integer conversions
+        # were the longest stretch of the row loop's dependency chain (benchmarks/README.md)
+        a = a - thsum
     ds = 0.5 * l0 * a
     dn = l - l0
     fn = k_n * dn * st
@@ -113,7 +120,10 @@ def _pair(rx, ry, thsum, c0, s0, st, k_n, k_s, wn, l0, rotation):
     # the criterion's energy e + (wn - 1) E_n: E_n in another order than e's own term, so the
     # compiler shares no product with e and fuses e's as before; wn = 1 adds an exact zero
     ew = e + (wn - 1.0) * (0.5 * dnt * dnt * k_n) * st
-    bad = ((c0 * rx + s0 * ry <= 0.0) | (abs(s) > SERIES_LIMIT)) & (st > 0.0)
+    bad = (c0 * rx + s0 * ry <= 0.0) | (abs(s) > SERIES_LIMIT)
+    if rotation:
+        bad = bad | (abs(a) > WRAP_LIMIT)
+    bad = bad & (st > 0.0)
     gx = (fn * rx - ft * ry) * il
     return gx, (fn * ry + ft * rx) * il, 0.5 * l0 * k_s * ds * st, e, ew, bad, il
 
