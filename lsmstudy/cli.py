@@ -897,5 +897,9 @@ def _progress_printer():
     return show
 
 
-def main() -> None:  # pragma: no cover
+def main() -> None:
     app()
+
+
+if __name__ == "__main__":  # python -m lsmstudy.cli (it did nothing before: note 5)
+    main()

@@ -59,6 +59,17 @@ def test_help_is_fast_and_imports_nothing_heavy():
     assert probe.stdout.strip() == "[]"
 
 
+def test_python_dash_m_runs_the_command_line_as_the_script_does():
+    script = run("plan", "--help")
+    assert script.returncode == 0 and "Usage" in script.stdout
+    for module in ("lsmstudy", "lsmstudy.cli"):
+        out = subprocess.run(
+            [sys.executable, "-m", module, "plan", "--help"], capture_output=True, text=True
+        )
+        assert out.returncode == 0, (module, out.stderr[-2000:])
+        assert "Usage" in out.stdout and "plan" in out.stdout, module  # it did nothing before
+
+
 def test_case_command_writes_a_dataset(tmp_path):
     case = tmp_path / "tiny.toml"
     case.write_text(TINY)
