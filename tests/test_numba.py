@@ -213,3 +213,44 @@ def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from
     assert warm < 0.25 * cold, (warm, cold)
     # the third process only read the cache: it wrote no new machine code
     assert {p: p.stat().st_mtime_ns for p in folder.rglob("*.nbc")} == machine_code
+
+
+HOLD = textwrap.dedent(
+    """
+    import fcntl, sys, time
+    with open(sys.argv[1], "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        print("held", flush=True)
+        time.sleep(float(sys.argv[2]))
+    """
+)
+
+
+def test_a_compile_waits_while_another_process_holds_the_cache_folder():
+    """Numba's cache is not safe for two processes compiling the same functions at once (a
+    folder so filled made a kernel segfault on every later load): kernels.jit takes the cache
+    folder's lock around every entry into numba's compiler. Here another process holds it for
+    3 s: a compile in this one waits for it, and the next one, with the lock free, does not."""
+    import numba
+
+    from lsmstudy.kernels import jit
+
+    if not jit.CACHE:
+        pytest.skip("the kernel cache is off")
+    assert jit.LOCKED  # on this platform (it has fcntl), with the cache on
+    lock = Path(numba.config.CACHE_DIR) / ".compile.lock"
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD, str(lock), "3"], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        t0 = time.monotonic()
+        assert numba.njit(lambda v: v + 1)(41) == 42  # a new function: numba compiles it
+        waited = time.monotonic() - t0
+    finally:
+        holder.wait(timeout=30)
+    assert waited > 2.0, waited  # it waited for the other process (without the lock: ~0.1 s)
+    t0 = time.monotonic()
+    assert numba.njit(lambda v: v * 2)(21) == 42
+    assert time.monotonic() - t0 < 2.0  # the lock was given back: no wait, no self-deadlock

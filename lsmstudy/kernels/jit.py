@@ -84,6 +84,74 @@ def _install_shared_locator() -> bool:
 
 SHARED = CACHE and not os.environ.get("NUMBA_CACHE_DIR") and _install_shared_locator()
 
+
+def _install_compile_lock() -> bool:
+    """One process at a time compiles into the cache folder, or loads from it.
+
+    Numba's cache is not safe for two processes compiling the same functions at once (numba
+    issues #4807 and #10128): a compiled function's symbols carry an ABI tag numbered by the
+    order of compilation in its process, so two processes give one function different names,
+    and where the second overwrites the first's entry for the same signature, a caller that the
+    first filed calls a symbol nothing defines. On the development machine (2026-12-18) the
+    folder of one version of the kernels, filled by a clone's ``make test`` beside other runs,
+    made ``recompute_forces`` (no rotation, undamped) call address 0 on every later load; with
+    that one function's entries deleted, it compiled again and ran. Another folder, filled by
+    a test file and a case run at the same time, made every later run of an undamped case
+    abort with a corrupted heap or a segfault; the same source in a fresh folder ran.
+
+    So every entry into numba's compiler (``numba:compiler_lock``: a load from the cache, a
+    compile and its save, nested ones counted once) takes an exclusive ``flock`` on
+    ``.compile.lock`` in the cache folder, and so looks at the cache only after any other
+    process's compile of the same functions has been filed: it loads what that one compiled
+    instead of compiling it again. The operating system drops the lock of a process that dies.
+    Not where ``fcntl`` is missing (Windows), nor in a folder this process cannot write (numba
+    then caches nothing in it)."""
+    try:
+        import fcntl
+    except ImportError:
+        return False
+    import threading
+    from pathlib import Path
+
+    from numba.core import event
+
+    folder = numba.config.CACHE_DIR
+    if not folder:
+        return False
+    path = Path(folder) / ".compile.lock"
+
+    class CompileLock(event.Listener):
+        def __init__(self):
+            self.depth = 0
+            self.handle = None
+            self.mutex = threading.Lock()
+
+        def on_start(self, ev):
+            with self.mutex:
+                self.depth += 1
+                if self.depth == 1:
+                    try:
+                        path.parent.mkdir(parents=True, exist_ok=True)
+                        self.handle = open(path, "a")  # noqa: SIM115 (closed in on_end)
+                    except OSError:  # a folder we cannot write: numba caches nothing there
+                        self.handle = None
+                    else:
+                        fcntl.flock(self.handle, fcntl.LOCK_EX)
+
+        def on_end(self, ev):
+            with self.mutex:
+                self.depth -= 1
+                if self.depth == 0 and self.handle is not None:
+                    fcntl.flock(self.handle, fcntl.LOCK_UN)
+                    self.handle.close()
+                    self.handle = None
+
+    event.register("numba:compiler_lock", CompileLock())
+    return True
+
+
+LOCKED = CACHE and _install_compile_lock()
+
 JIT = {
     "nogil": True,
     "fastmath": {"contract"},
