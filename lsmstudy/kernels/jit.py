@@ -124,27 +124,35 @@ def _install_compile_lock() -> bool:
         def __init__(self):
             self.depth = 0
             self.handle = None
+            self.pid = None  # the process that opened handle (a forked child opens its own)
+            self.held = False
             self.mutex = threading.Lock()
+
+        def _file(self):
+            if self.handle is None or self.pid != os.getpid():
+                try:
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    self.handle = open(path, "a")  # noqa: SIM115 (kept open: 5 us a turn)
+                except OSError:  # a folder we cannot write: numba caches nothing there
+                    self.handle = None
+                self.pid = os.getpid()
+            return self.handle
 
         def on_start(self, ev):
             with self.mutex:
                 self.depth += 1
                 if self.depth == 1:
-                    try:
-                        path.parent.mkdir(parents=True, exist_ok=True)
-                        self.handle = open(path, "a")  # noqa: SIM115 (closed in on_end)
-                    except OSError:  # a folder we cannot write: numba caches nothing there
-                        self.handle = None
-                    else:
-                        fcntl.flock(self.handle, fcntl.LOCK_EX)
+                    handle = self._file()
+                    if handle is not None:
+                        fcntl.flock(handle, fcntl.LOCK_EX)
+                        self.held = True
 
         def on_end(self, ev):
             with self.mutex:
                 self.depth -= 1
-                if self.depth == 0 and self.handle is not None:
+                if self.depth == 0 and self.held:
                     fcntl.flock(self.handle, fcntl.LOCK_UN)
-                    self.handle.close()
-                    self.handle = None
+                    self.held = False
 
     event.register("numba:compiler_lock", CompileLock())
     return True
