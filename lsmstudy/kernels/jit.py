@@ -132,7 +132,7 @@ def _install_compile_lock() -> bool:
             if self.handle is None or self.pid != os.getpid():
                 try:
                     path.parent.mkdir(parents=True, exist_ok=True)
-                    self.handle = open(path, "a")  # noqa: SIM115 (kept open: 5 us a turn)
+                    self.handle = open(path, "a")  # noqa: SIM115 (kept open: 12 us a turn, 81 reopened)
                 except OSError:  # a folder we cannot write: numba caches nothing there
                     self.handle = None
                 self.pid = os.getpid()
