@@ -4,6 +4,7 @@ Every import inside lsmstudy, at module level or inside a function, is read from
 (an AST walk, so nothing is imported) and must point at the importer's own layer or one below
 it. The root package (``lsmstudy/__init__.py``: the version constants and the lazy public API)
 may be imported by any layer for its constants, and imports nothing at module level itself.
+``lsmstudy/__main__.py`` (``python -m lsmstudy``) is the command line's, the top layer.
 """
 
 import ast
@@ -21,6 +22,8 @@ def layer_of(module: str) -> int | None:
         return None
     if len(parts) == 1:
         return -1  # the root: constants only
+    if parts[1] == "__main__":
+        return LAYERS.index("cli")  # python -m lsmstudy runs the command line
     return LAYERS.index(parts[1])  # an unknown subpackage is an error of its own
 
 
@@ -84,7 +87,7 @@ def test_no_import_runs_upward():
 def test_every_module_is_in_a_layer():
     for path in PKG.rglob("*.py"):
         rel = path.relative_to(PKG)
-        assert rel.parts[0] in {"__init__.py", "cli.py", *LAYERS}, rel
+        assert rel.parts[0] in {"__init__.py", "__main__.py", "cli.py", *LAYERS}, rel
 
 
 def test_the_checker_catches_an_upward_import(tmp_path):
