@@ -20,7 +20,7 @@ def simulate(case, threads=None, progress=None):
 
 def open_study(path, grid=True):
     """A study's results (study file or study.nc) as an N-D grid over its swept parameters."""
-    from lsmstudy.study.combine import open_study as _open
+    from lsmstudy.study.reader import open_study as _open
 
     return _open(path, grid=grid)
 

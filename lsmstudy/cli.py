@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import tomllib
 from pathlib import Path
@@ -94,6 +95,27 @@ def _os_error(exc: OSError, what: str) -> None:
     where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
     reason = exc.strerror or str(exc)
     _fail(f"{what}: {reason}{where}", 6)
+
+
+def _refuse_foreign(file: Path, study, how: str = "", allow: bool = False):
+    """The one refusal of a results folder another study file owns (exit 5); returns the
+    folder's (state, record) where it is not refused (``allow``: run's --replace)."""
+    from lsmstudy.study.header import foreign_message
+    from lsmstudy.study.provenance import ownership
+
+    state, rec = ownership(study)
+    if state == "foreign" and not allow:
+        _fail(foreign_message(file, study.output, rec, how), 5)
+    return state, rec
+
+
+def _scheduler_unreachable(exc) -> None:
+    typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
+    # end now: the abandoned attempt (or the failed client's finaliser) would otherwise hold
+    # the exit, or print a traceback of its own; the lock is released already
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(6)
 
 
 def _read_toml(path: Path) -> dict:
@@ -197,11 +219,12 @@ def _load(study_file: Path, check: bool = True, limits: Limits | None = None):
     """The study, checked (every case resolved and, with ``check``, buildable and within
     ``limits``: sizes estimated before anything is allocated)."""
     from lsmstudy.study.cost import case_costs, physical_memory
-    from lsmstudy.study.spec import MAX_CASES, StudyError, load_study
+    from lsmstudy.study.reader import read_study
+    from lsmstudy.study.spec import MAX_CASES, StudyError
 
     limits = limits or Limits()
     try:
-        study = load_study(study_file, max_cases=limits.max_cases or MAX_CASES)
+        study = read_study(study_file, max_cases=limits.max_cases or MAX_CASES)
         memory = limits.max_memory * 2**30 if limits.max_memory else physical_memory()
         sizes = _sizes(study, memory) if check else {}
     except StudyError as exc:
@@ -210,8 +233,8 @@ def _load(study_file: Path, check: bool = True, limits: Limits | None = None):
         hours = sum(case_costs(sizes).values()) / 3600
         if hours > limits.max_core_hours:
             _fail(
-                f"{study_file}: the study is estimated at {hours:,.0f} core-hours, more than the "
-                f"limit of {limits.max_core_hours:,.0f} (--max-core-hours raises it)"
+                f"{study_file}: the study is estimated at {_hours(hours)} core-hours, more than "
+                f"the limit of {_hours(limits.max_core_hours)} (--max-core-hours raises it)"
             )
     return study, sizes
 
@@ -231,6 +254,11 @@ def _sizes(study, max_memory: float | None = None) -> dict:
         return StudyError(study.path, exc.key, f"{exc.message}{in_case(c.swept)}")
 
     return describe_cases(study.cases, where, max_memory, study.point_key)
+
+
+def _hours(h: float) -> str:
+    """Core-hours as a reader can compare them: 12,000 and 0.0012, never 0 against 0."""
+    return f"{h:,.0f}" if h >= 10 else f"{h:.2g}"
 
 
 PLAN_ROWS = 40  # rows of the case table before it is cut (all with --all)
@@ -331,7 +359,7 @@ def run_command(
     max_core_hours: MaxCoreHours = None,
 ) -> None:
     """Run a study's cases (what is not done yet) and write study.nc."""
-    from lsmstudy.study.provenance import failure_line, ownership
+    from lsmstudy.study.provenance import failure_line
     from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy, run_study
     from lsmstudy.study.spec import plural
 
@@ -340,14 +368,7 @@ def run_command(
     from lsmstudy.study.cost import case_costs
 
     costs = case_costs(sizes)
-    state, rec = ownership(study)
-    if state == "foreign" and not replace:
-        _fail(
-            f"{study_file}: {study.output} holds the results of another study file "
-            f"({rec.get('study_file')}); give this study its own [study] name or output, or "
-            "pass --replace to take the folder over",
-            5,
-        )
+    _refuse_foreign(study_file, study, ", or pass --replace to take the folder over", replace)
     try:
         summary = run_study(
             study,
@@ -363,12 +384,7 @@ def run_command(
     except StudyBusy as exc:
         _fail(f"{study_file}: {exc}", 4)
     except SchedulerUnreachable as exc:
-        typer.secho(f"error: {exc}", fg=typer.colors.RED, err=True)
-        # end now: the abandoned attempt (or the failed client's finaliser) would otherwise
-        # hold the exit, or print a traceback of its own; the lock is released already
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(6)
+        _scheduler_unreachable(exc)
     except OSError as exc:
         _os_error(exc, f"{study_file}: cannot write the results in {study.output}")
     typer.echo(
@@ -425,17 +441,17 @@ def converge_command(
 
     A case that fails (the energy guard at a large time step) is part of the measurement: it
     is shown as failed in the table and the exit code stays 0 once the report is written."""
-    from lsmstudy.analysis.converge import ConvergeError, costs_of, load_plan, report, run_plan
-    from lsmstudy.study.provenance import case_states, failure_line, ownership
+    from lsmstudy.analysis.converge import costs_of, load_plan, report, run_plan
+    from lsmstudy.study.provenance import case_states, failure_line
     from lsmstudy.study.runner import StudyBusy
-    from lsmstudy.study.spec import plural
+    from lsmstudy.study.spec import StudyError, plural
 
     failed_any = False
     for path in files:
         try:
             plan = load_plan(path)
             costs = costs_of(plan)
-        except ConvergeError as exc:
+        except StudyError as exc:  # ConvergeError, and a file that cannot be read
             _fail(str(exc))
         study = plan.study
         if plan_only:
@@ -458,13 +474,7 @@ def converge_command(
             )
             continue
         if not report_only:
-            state, rec = ownership(study)
-            if state == "foreign":
-                _fail(
-                    f"{path}: {study.output} holds the results of another study file "
-                    f"({rec.get('study_file')}); give this file its own [study] name or output",
-                    5,
-                )
+            _refuse_foreign(path, study)
             try:
                 summary = run_plan(
                     plan, workers=workers or None, threads=threads or None, echo=typer.echo
@@ -512,6 +522,9 @@ def calibrate_command(
             "repeatable",
         ),
     ] = None,
+    plan_only: Annotated[
+        bool, typer.Option("--plan", help="the stages' cases and their cost; run nothing")
+    ] = False,
 ) -> None:
     """Fit the lattice's two failure energies to a material's elastic limit and spall strength
     by virtual experiments at its reference diameter (a plate-impact ladder, a spall test, a
@@ -521,27 +534,34 @@ def calibrate_command(
         CalibrateError,
         calibrate,
         check_diameters,
+        estimate,
         load,
         report,
     )
-    from lsmstudy.study.provenance import ownership
     from lsmstudy.study.runner import StudyBusy
+    from lsmstudy.study.spec import StudyError
 
     try:
         plan = load(file)
-    except CalibrateError as exc:
+    except StudyError as exc:  # CalibrateError, and a file that cannot be read
         _fail(str(exc))
     except OSError as exc:
         _os_error(exc, f"{file}: cannot read it")
     from lsmstudy.analysis.calibrate import _study
 
-    state, rec = ownership(_study(plan, []))
-    if state == "foreign":
-        _fail(
-            f"{file}: {plan.output} holds the results of another study file "
-            f"({rec.get('study_file')}); give this file its own [study] name or output",
-            5,
-        )
+    _refuse_foreign(file, _study(plan, []))
+    try:
+        est = estimate(plan)
+    except StudyError as exc:
+        _fail(str(exc))
+    stages = ", ".join(f"{s} {n} ({_seconds(c)})" for s, (n, c) in est["stages"].items())
+    typer.echo(
+        f"{file}: first round {est['cases']} cases, about {_seconds(est['first_round'])} of one "
+        f"core ({stages}); at most {est['most_cases']} cases, about {_seconds(est['most'])}, "
+        f"if every round runs; results in {plan.output / 'cases'}"
+    )
+    if plan_only:
+        return
     try:
         result = calibrate(plan, workers=workers or None, echo=typer.echo)
         if check:
@@ -574,36 +594,54 @@ def explore_command(
     scheduler: Annotated[
         str | None, typer.Option(help="address of an existing dask scheduler")
     ] = None,
+    plan_only: Annotated[
+        bool, typer.Option("--plan", help="the grid, the budget and their cost; run nothing")
+    ] = False,
+    max_core_hours: MaxCoreHours = None,
 ) -> None:
     """Search where a quantity crosses a level (or peaks) over one to three continuous keys,
     adaptively: more seeds and more points only where the answer is uncertain (issue 20).
     Every point is a case of the platform (resumable, cached); writes explore.nc, explore.md
     and map.png under <output>/explore."""
     from lsmstudy.analysis.explore import report
-    from lsmstudy.study.explore import ExploreError, _study, explore, load, progress_line
-    from lsmstudy.study.provenance import ownership
-    from lsmstudy.study.runner import StudyBusy
+    from lsmstudy.study.explore import _study, estimate, explore, load, progress_line
+    from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy
     from lsmstudy.study.spec import StudyError
 
     try:
         plan = load(file)
-    except (ExploreError, StudyError) as exc:
+    except StudyError as exc:  # ExploreError, and a file that cannot be read
         _fail(str(exc))
     except OSError as exc:
         _os_error(exc, f"{file}: cannot read it")
-    state, rec = ownership(_study(plan, [])[0])
-    if state == "foreign":
-        _fail(
-            f"{file}: {plan.output} holds the results of another study file "
-            f"({rec.get('study_file')}); give this file its own [study] name or output",
-            5,
-        )
+    _refuse_foreign(file, _study(plan, [])[0])
+    try:
+        est = estimate(plan)
+    except StudyError as exc:
+        _fail(str(exc))
     n = workers or (os.cpu_count() or 1)
+    low, mean, high = est["per_case"]
+    typer.echo(
+        f"{file}: {est['points']} grid points; at most {est['most']} cases, about "
+        f"{_seconds(est['core_s'])} of one core ({_seconds(low)} to {_seconds(high)} a case); "
+        f"rounds of {2 * n} cases; results in {plan.output / 'cases'}"
+    )
+    limit = MAX_CORE_HOURS if max_core_hours is None else max_core_hours
+    if est["core_s"] / 3600 > limit:
+        _fail(
+            f"{file}: the search is estimated at {_hours(est['core_s'] / 3600)} core-hours, more "
+            f"than the limit of {_hours(limit)} (--max-core-hours raises it; explore.budget or "
+            "explore.core_hours bounds it)"
+        )
+    if plan_only:
+        return
     typer.echo(f"{file}: exploring {', '.join(plan.spec.keys)} in batches of {2 * n} cases")
     try:
         sp = explore(plan, workers=workers or None, scheduler=scheduler, echo=typer.echo)
     except StudyBusy as exc:
         _fail(f"{file}: {exc}", 4)
+    except SchedulerUnreachable as exc:
+        _scheduler_unreachable(exc)
     except KeyboardInterrupt:
         typer.echo("interrupted: finished cases are kept; run again to resume")
         raise typer.Exit(130) from None
@@ -719,7 +757,8 @@ def _status_table(study, nc: Path, n_done: int) -> None:
 
 
 def _study_nc(study: Path) -> Path:
-    from lsmstudy.study.combine import StaleResults, study_file_of
+    from lsmstudy.study.combine import StaleResults
+    from lsmstudy.study.reader import study_file_of
     from lsmstudy.study.spec import StudyError
 
     try:
@@ -849,26 +888,29 @@ def prune_command(
     this study: case files of an older version of the study file, their damage maps, and case
     files that 'run' set aside as corrupt. A folder another study file owns is refused
     (exit 5): nothing of another study is deleted."""
-    from lsmstudy.study.provenance import orphans, ownership
+    from lsmstudy.study.provenance import kept_ids, orphans
     from lsmstudy.study.runner import StudyBusy, StudyLock
     from lsmstudy.study.spec import plural
 
     study, _ = _load(study_file, check=False)
-    state, rec = ownership(study)
-    if state == "foreign":
-        _fail(
-            f"{study_file}: {study.output} holds the results of another study file "
-            f"({rec.get('study_file')}); prune deletes nothing there (give this study its own "
-            "[study] name or output)",
-            5,
-        )
+    _refuse_foreign(study_file, study, "; prune deletes nothing there")
     try:
         with StudyLock(study.output) if study.output.exists() else contextlib.nullcontext():
             extra = orphans(study)
             for p in extra:
                 typer.echo(f"{'deleted' if yes else 'orphan'} {p}")
                 if yes:
-                    p.unlink()
+                    if p.is_dir() and not p.is_symlink():  # a folder set aside as corrupt
+                        shutil.rmtree(p)
+                    else:
+                        p.unlink()
+            kept = kept_ids(study)
+            if kept:
+                owners = ", ".join(sorted(set(kept.values())))
+                typer.echo(
+                    f"kept: {plural(len(kept), 'case')} of the study file(s) this one took over "
+                    f"with --replace ({owners}); prune deletes nothing of another study"
+                )
     except StudyBusy as exc:
         _fail(f"{study_file}: {exc}", 4)
     except OSError as exc:

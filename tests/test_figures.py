@@ -163,7 +163,7 @@ def test_the_quick_figures_are_drawn_and_their_claims_decided(tmp_path):
     trapped quick scene, their free-rear contrast, F5's convergence pair, three flyers for F9)."""
     import json
 
-    from lsmstudy.study.combine import open_study
+    from lsmstudy.study.reader import open_study
 
     code = F.main(
         ["all", "--quick", "--workers", "2", "--results", str(tmp_path / "results"),

@@ -143,3 +143,95 @@ def test_light_modules_load_without_numba(module):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+# -- no circle inside a layer (issue 36) ------------------------------------------------------
+def _module_files(pkg: Path) -> dict[str, Path]:
+    return {module_of(p, pkg)[0]: p for p in sorted(pkg.rglob("*.py"))}
+
+
+def import_graph(pkg: Path = PKG) -> dict[str, set[str]]:
+    """{module: the lsmstudy modules it imports}, at module level or inside a function; a
+    ``from package import name`` where the name is a module of its own points at that module.
+    The root package (the version constants and the lazy public API) is left out."""
+    files = _module_files(pkg)
+    graph = {}
+    for mod, path in files.items():
+        _, package = module_of(path, pkg)
+        out = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package[: len(package) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                for a in node.names:
+                    sub = f"{target}.{a.name}"
+                    out.add(sub if sub in files else target)
+            elif isinstance(node, ast.Import):
+                out.update(a.name for a in node.names)
+        root = pkg.name
+        graph[mod] = {m for m in out if m in files and m != root and m != mod}
+    graph.pop(pkg.name, None)
+    return graph
+
+
+def circles(pkg: Path = PKG) -> list[list[str]]:
+    """The import circles (strongly connected components of more than one module), each
+    sorted, Tarjan's algorithm."""
+    graph = import_graph(pkg)
+    index, low, on, stack, out = {}, {}, set(), [], []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_import_circle():
+    """No module imports, through any chain, one that imports it back: inside a layer too
+    (spec and explore, the recorder and the simulation, jit and the cache were such circles)."""
+    assert circles() == []
+
+
+def test_the_checker_catches_a_circle_inside_a_layer(tmp_path):
+    """A synthetic tree: three study modules in a ring (one import inside a function), and a
+    pair in the kernels; two circles found, and a plain chain beside them is not one."""
+    pkg = tmp_path / "lsmstudy"
+    for sub in ("kernels", "study"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "study" / "a.py").write_text("from lsmstudy.study.b import f\n")
+    (pkg / "study" / "b.py").write_text("def f():\n    from . import c\n")
+    (pkg / "study" / "c.py").write_text("import lsmstudy.study.a\n")
+    (pkg / "study" / "d.py").write_text("from lsmstudy.study import a\n")
+    (pkg / "kernels" / "jit.py").write_text("from lsmstudy.kernels.cache import x\n")
+    (pkg / "kernels" / "cache.py").write_text("def g():\n    from lsmstudy.kernels import jit\n")
+    found = circles(pkg)
+    assert found == [
+        ["lsmstudy.kernels.cache", "lsmstudy.kernels.jit"],
+        ["lsmstudy.study.a", "lsmstudy.study.b", "lsmstudy.study.c"],
+    ], found

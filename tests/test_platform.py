@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from lsmstudy.run.dataset import open_dataset
-from lsmstudy.study.combine import open_study
+from lsmstudy.study.reader import open_study
 from lsmstudy.study.runner import StudyLock
 from lsmstudy.study.spec import load_study
 

@@ -12,7 +12,8 @@ import netCDF4
 import numpy as np
 import pytest
 
-from lsmstudy.study.combine import StaleResults, open_study
+from lsmstudy.study.combine import StaleResults
+from lsmstudy.study.reader import open_study
 from lsmstudy.study.spec import load_study
 
 BIN = Path(sys.executable).parent
@@ -239,12 +240,21 @@ def test_results_are_tied_to_their_study_file(tmp_path):
     assert str(path.resolve()) in res.stderr
     st = lsm("status", path)
     assert st.returncode == 0 and "another study file" not in st.stdout
+    cases = tmp_path / "results" / "cases"
+    theirs = sorted(p.name for p in cases.glob("*.nc"))
     res = lsm("run", other, "--replace", "--workers", "1")
     assert res.returncode == 0, res.stderr
     st = lsm("status", path)
     assert "last run by another study file" in st.stdout
     rep = lsm("report", path)
     assert rep.returncode == 5 and "another study file" in rep.stderr
+    # ... and the new owner's prune deletes nothing of the study it took over (issue 36: it
+    # deleted both of the first study's case files)
+    pruned = lsm("prune", other, "--yes")
+    assert pruned.returncode == 0 and "deleted" not in pruned.stdout, pruned.stdout
+    assert "kept: 2 cases of the study file(s) this one took over" in pruned.stdout
+    assert str(path.resolve()) in pruned.stdout
+    assert set(theirs) < {p.name for p in cases.glob("*.nc")}
 
 
 def test_user_mistakes_are_messages_with_their_exit_codes(tmp_path):

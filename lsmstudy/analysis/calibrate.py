@@ -73,6 +73,7 @@ from lsmstudy.model.case import CaseError, resolve_case
 from lsmstudy.model.materials import MaterialError, springs
 from lsmstudy.model.scene import target_material
 from lsmstudy.model.strength import energies_for, fracture_energies, strengths
+from lsmstudy.study.header import StudyError, read_file, read_header
 
 #: the sizes of the virtual experiments, in particle diameters
 LADDER_LENGTH = 60
@@ -107,14 +108,12 @@ TARGETS = {
     "shear_speed": ("m/s", "shear wave speed c_S"),
 }
 FITTED = ("elastic_limit", "spall_strength")
+#: the first spall round's tensile energies, as factors of the closed form's start
+SPALL_START = (0.5, 0.7, 1.0, 1.4, 2.0)
 
 
-class CalibrateError(ValueError):
+class CalibrateError(StudyError):
     """A material file that cannot be calibrated: names the file and the key."""
-
-    def __init__(self, path, key: str, message: str):
-        self.key, self.message = key, message
-        super().__init__(f"{path}: {key}: {message}" if key else f"{path}: {message}")
 
 
 @dataclass
@@ -133,16 +132,7 @@ class Plan:
 
 def load(path: str | Path) -> Plan:
     """Read and check a material file (see the module's docstring)."""
-    import tomllib
-
-    from lsmstudy.study.spec import read_text
-
-    path = Path(path)
-    text = read_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CalibrateError(path, "", f"not valid TOML: {exc}") from None
+    path, text, data = read_file(path)
     unknown = set(data) - {"material", "calibrate", "study"}
     if unknown:
         raise CalibrateError(
@@ -185,11 +175,7 @@ def load(path: str | Path) -> Plan:
         if key not in targets:
             raise CalibrateError(path, f"calibrate.targets.{key}", "is required (it is fitted)")
     sources = {str(k): str(v) for k, v in opts.pop("sources").items()}
-    meta = data.get("study", {}) or {}
-    if not isinstance(meta, dict):
-        raise CalibrateError(path, "study", "expected a table")
-    name = str(meta.get("name", path.stem))
-    output = path.parent / Path(str(meta.get("output", Path("results") / name))).expanduser()
+    name, output = read_header(path, data)
     plan = Plan(path, text, name, output, dict(data["material"]), opts, targets, sources)
     # the material must make a lattice, and the two targets must be reachable at d_ref
     try:
@@ -443,6 +429,62 @@ def _next_energies(points: list[dict], target: float, n: int) -> list[float]:
     return [math.exp(v) for v in xs[:n]]
 
 
+def first_round(plan: Plan) -> list[tuple[str, dict]]:
+    """The (label, case) pairs of a calibration's first round, known before anything runs: the
+    two wave-speed impacts, the elastic-limit ladder about the closed form's onset and the five
+    spall tests about the closed form's tensile energy (as :func:`calibrate` makes them; its
+    spall tests take the shear energy the ladder ends at, which moves their ids, not their
+    size)."""
+    spr = plan_springs(plan)
+    t, opts, d = plan.targets, plan.options, plan.options["reference_diameter"]
+    v_el = impact_velocity(0.2 * t["spall_strength"], spr)
+    cases = [(f"speed L={n}d", speed_case(plan, n, v_el, spr.c_l)) for n in SPEED_LENGTHS]
+    e_n, e_s = energies_for(t["elastic_limit"], t["spall_strength"], spr)
+    v_on = impact_velocity(strengths(e_n, e_s, spr)[0], spr)
+    steps = (np.arange(opts["ladder"]) - (opts["ladder"] - 1) / 2) * opts["ladder_step"]
+    for s in steps:
+        v = v_on * (1 + s)
+        cases.append((f"ladder {v:.2f} m/s", ladder_case(plan, e_n, e_s, v, spr.c_l)))
+    g0 = 2 * energies_for(t["elastic_limit"], t["spall_strength"] / 0.6, spr)[0] / d
+    v_sp = impact_velocity(opts["spall_stress_ratio"] * t["spall_strength"], spr)
+    for f in SPALL_START:
+        cases.append((f"spall G_t {g0 * f:.5g}", spall_case(plan, g0 * f * d / 2, e_s, v_sp)))
+    return cases
+
+
+def estimate(plan: Plan) -> dict:
+    """What a calibration will cost, before it starts: its first round's cases and their
+    estimated core-seconds (``study.cost``, the estimate of ``lsmstudy plan``), and the most
+    cases its rounds can add (``max_rounds`` ladders, ``2 max_rounds - 1`` spall rounds of two
+    tests), costed at the first round's mean per stage."""
+    from lsmstudy.study.cost import case_cost, describe_cases
+
+    cases = first_round(plan)
+    study = _study(plan, cases)
+
+    def where(c, exc):
+        return CalibrateError(plan.path, exc.key, f"{exc.message} (in {c.swept['calibrate']})")
+
+    costs = {cid: case_cost(sz) for cid, sz in describe_cases(study.cases, where).items()}
+    by_label = {c.swept["calibrate"]: costs[c.id] for c in study.cases}
+    stage = {
+        s: [v for lbl, v in by_label.items() if lbl.startswith(s)]
+        for s in ("speed", "ladder", "spall")
+    }
+    mean = {s: sum(v) / len(v) for s, v in stage.items() if v}
+    rounds = plan.options["max_rounds"]
+    more_ladders = (rounds - 1) * plan.options["ladder"]
+    more_spall = 2 * (2 * rounds - 1 - 1)
+    first = sum(by_label.values())
+    return {
+        "cases": len(study.cases),
+        "first_round": first,
+        "stages": {s: (len(v), sum(v)) for s, v in stage.items()},
+        "most_cases": len(study.cases) + more_ladders + more_spall,
+        "most": first + more_ladders * mean["ladder"] + more_spall * mean["spall"],
+    }
+
+
 def calibrate(plan: Plan, workers=None, threads=None, echo=print) -> dict:
     """Run the stages (resumable) and return the result (what ``report`` writes)."""
     spr = plan_springs(plan)
@@ -476,7 +518,7 @@ def calibrate(plan: Plan, workers=None, threads=None, echo=print) -> dict:
     # wiggles of the discrete lattice: a bracket, then interpolation inside it)
     g_start = 2 * energies_for(t["elastic_limit"], t["spall_strength"] / 0.6, spr)[0] / d
     points = _spall_points(
-        plan, spr, e_s, [g_start * f for f in (0.5, 0.7, 1.0, 1.4, 2.0)], "spall 0", workers,
+        plan, spr, e_s, [g_start * f for f in SPALL_START], "spall 0", workers,
         threads, echo,
     )  # fmt: skip
     n_points = 2  # per round, whatever the workers: the fit does not depend on --workers

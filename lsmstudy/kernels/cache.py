@@ -1,11 +1,8 @@
-"""Where the numba kernels' on-disk cache lives, found without importing numba (the warm
-marker's name imports ``kernels.jit``, and numba with it).
+"""Where the numba kernels' on-disk cache lives, found without importing numba.
 
 The folder is named by a hash of the kernels' source and the numba version (see
-``lsmstudy.kernels``). A ``.warm-r<rotation>d<damping>`` file in it (``.warm-<checkout>-r..``
-where numba's own layout is in use, see ``_marker``) says that a warm-up compiled every kernel
-of that variant into it (``run.simulate.warm_up``), so that a study's client can skip its own
-warm-up (1 to 2 s) when workers will only load.
+``lsmstudy.kernels``). Its warm markers are ``kernels.warm``'s: their name depends on the
+locator that ``kernels.jit`` installs, and so imports numba; this module imports neither.
 """
 
 from __future__ import annotations
@@ -29,33 +26,3 @@ def cache_dir() -> Path:
 
 def enabled() -> bool:
     return os.environ.get("LSMSTUDY_NUMBA_CACHE", "1") != "0"
-
-
-def _marker() -> str:
-    """The warm marker. With the kernels filed by content (``kernels.jit._shared_locator``),
-    one for every checkout of this source; where numba's own layout is in use (it files each
-    kernel under its source file's path, so a second checkout of the same source compiles
-    again into the same folder), one per checkout, so that a marker left by the first does not
-    tell a second checkout's client to skip compiling."""
-    from lsmstudy.kernels import jit
-
-    if jit.SHARED:
-        return ".warm"
-    return ".warm-" + hashlib.sha256(str(KERNELS.resolve()).encode()).hexdigest()[:12]
-
-
-def _variant_marker(variant) -> str:
-    rotation, damping = variant
-    return f"{_marker()}-r{int(bool(rotation))}d{int(bool(damping))}"
-
-
-def is_warm(variants=((True, True),)) -> bool:
-    """A warm-up compiled the kernels of every one of these (rotation, damping) variants."""
-    return enabled() and all((cache_dir() / _variant_marker(v)).exists() for v in variants)
-
-
-def mark_warm(variant=(True, True)) -> None:
-    if enabled():
-        d = cache_dir()
-        d.mkdir(parents=True, exist_ok=True)
-        (d / _variant_marker(variant)).touch()

@@ -169,6 +169,9 @@ JIT = {
 }
 
 
+#: the flags the kernels are compiled for by value (``call_literal``): every caller passes this
+LITERAL = ("rotation", "damping")
+
 _ENTRIES: dict = {}
 _PARAMS: dict = {}
 

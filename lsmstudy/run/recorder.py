@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lsmstudy.kernels.jit import call_literal
+from lsmstudy.kernels.jit import LITERAL, call_literal
 from lsmstudy.kernels.sample import (
     S_BROKEN,
     S_FINITE,
@@ -33,7 +33,6 @@ from lsmstudy.kernels.state import (
     ledger_error,
 )
 from lsmstudy.run.diagnostics import make_probes
-from lsmstudy.run.simulation import LITERAL
 
 ENERGY_TERMS = tuple(name for name, _, _ in LEDGER)
 SERIES = ("free_surface_velocity", *ENERGY_TERMS, "energy_error", "damage_fraction")

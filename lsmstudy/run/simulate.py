@@ -60,7 +60,7 @@ def warm_up(which=(DEFAULT_VARIANT,)) -> float:
     damping) pairs; ``ALL_VARIANTS`` for all) on a tiny scene, once per process and variant;
     returns the seconds this call took (0 where all were done). ``run.threads.compile_time``
     keeps the process's sum, the same for every case of a variant compiled before."""
-    from lsmstudy.kernels.cache import mark_warm
+    from lsmstudy.kernels.warm import mark_warm
     from lsmstudy.run.simulation import Simulation
 
     t0 = _time.perf_counter()

@@ -16,7 +16,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from lsmstudy.kernels.jit import call_literal
+from lsmstudy.kernels.jit import LITERAL, call_literal  # LITERAL: also for callers of run
 from lsmstudy.kernels.state import (
     ACC_CONTACT,
     GUARD_ERROR,
@@ -42,9 +42,6 @@ from lsmstudy.run.validity import check_validity
 # steps (every bond's exact geometry): every 256 steps it costs about 1 % of a run
 # (benchmarks/kernel.py); the samples (every output interval) are checked as well
 GUARD_EVERY = 256
-
-# the flags the kernels are compiled for by value (``kernels.jit.call_literal``)
-LITERAL = ("rotation", "damping")
 
 
 def _kernels():

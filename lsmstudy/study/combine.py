@@ -35,7 +35,7 @@ from lsmstudy.study.provenance import (
     study_digest,
     versions,
 )
-from lsmstudy.study.spec import PAPER_KEYS, Study, StudyError, coordinate_name, load_study
+from lsmstudy.study.spec import PAPER_KEYS, Study, StudyError, coordinate_name
 
 PER_CASE_ONLY = {"particle", "void", "broken_bond"}
 
@@ -301,44 +301,3 @@ def check_current(study: Study, nc: Path) -> None:
         f"the study file changed since {nc} was written (other cases); run it again "
         "('lsmstudy run') to compute the new cases and rewrite study.nc",
     )
-
-
-def study_file_of(path: str | Path, current: bool = True) -> Path:
-    """``study.nc`` of a study file (checked to be current), or the path itself if it is a
-    netCDF file."""
-    path = Path(path)
-    if path.suffix == ".nc":
-        if not path.is_file():
-            raise StudyError(path, "", "no such file")
-        return path
-    study = load_study(path)
-    nc = study.output / "study.nc"
-    if current:
-        check_current(study, nc)
-    return nc
-
-
-def open_study(path: str | Path, grid: bool = True):
-    """A study's combined dataset; with ``grid``, an N-D grid over the swept parameters.
-
-    ``path`` is a study file (its ``study.nc`` is opened) or a ``study.nc``. In the grid each
-    sweep factor is a dimension named by its (first) parameter; parameters zipped with it are
-    coordinates along that dimension.
-    """
-    ds = open_dataset(study_file_of(path))
-    if not grid:
-        return ds
-    factors = json.loads(ds.attrs.get("swept", "[]"))
-    if not factors:
-        return ds
-    leads = [f[0] for f in factors]
-    if len(leads) == 1:
-        out = ds.swap_dims(case=leads[0])
-    else:
-        out = ds.set_index(case=leads).unstack("case").transpose(*leads, ...)
-    for f in factors:
-        for name in f[1:]:
-            # a zipped parameter: constant along every other dimension
-            other = [d for d in out[name].dims if d != f[0]]
-            out = out.assign_coords({name: (f[0], out[name].isel(dict.fromkeys(other, 0)).values)})
-    return out

@@ -61,13 +61,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lsmstudy.model.case import TOP_LEVEL, CaseError, param, resolve_case
+from lsmstudy.study.header import StudyError, read_file, read_header
 
 GOALS = ("contour", "maximum")
 KEYS = {
@@ -78,10 +78,8 @@ KEYS = {
 LENGTHS = {"shielded_depth", "damaged_depth", "rear_crack_depth", "compressive_depth"}
 
 
-class ExploreError(ValueError):
-    def __init__(self, path, key: str, message: str):
-        self.key, self.message = key, message
-        super().__init__(f"{path}: {key}: {message}")
+class ExploreError(StudyError):
+    """Bad input in an explore file: names the file and the key."""
 
 
 def scalar_outputs() -> list[str]:
@@ -171,8 +169,12 @@ def parse_spec(path, section) -> Spec:
     if goal not in GOALS:
         raise ExploreError(path, "explore.goal", f"{goal!r} is not one of {', '.join(GOALS)}")
     level = section.get("level")
-    if goal == "contour" and (isinstance(level, bool) or not isinstance(level, int | float)):
-        raise ExploreError(path, "explore.level", "a contour needs a level (a number)")
+    if goal == "contour" and (
+        isinstance(level, bool) or not isinstance(level, int | float) or not math.isfinite(level)
+    ):
+        raise ExploreError(
+            path, "explore.level", f"a contour needs a level (a number), got {level!r}"
+        )
     seeds = section.get("seeds", {}) or {}
     if not isinstance(seeds, dict) or not set(seeds) <= {"min", "max", "start"}:
         raise ExploreError(path, "explore.seeds", "expected {min, max, start}")
@@ -444,32 +446,19 @@ class Plan:
     spec: Spec
 
 
-def load(path) -> Plan:
+def load(path, text: str | None = None) -> Plan:
     from lsmstudy.model.case import SCHEMA
-    from lsmstudy.study.spec import STUDY_KEYS, read_text
 
-    path = Path(path)
-    text = read_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ExploreError(path, "", f"not valid TOML: {exc}") from None
+    path, text, data = read_file(path, text)
     if "sweep" in data:
         raise ExploreError(path, "sweep", "an explore file has [explore] instead of [sweep]")
     if "explore" not in data:
         raise ExploreError(path, "explore", "an explore file needs an [explore] section")
     spec = parse_spec(path, data.pop("explore"))
-    meta = data.pop("study", {}) or {}
-    if not isinstance(meta, dict):
-        raise ExploreError(path, "study", "expected a table")
-    for key in meta:
-        if key not in STUDY_KEYS:
-            raise ExploreError(path, f"study.{key}", "unknown key")
+    name, output = read_header(path, data)
     for key in data:
         if key not in SCHEMA and key not in TOP_LEVEL:
             raise ExploreError(path, key, "unknown section")
-    name = str(meta.get("name", path.stem))
-    output = path.parent / Path(str(meta.get("output", Path("results") / name))).expanduser()
     plan = Plan(path, text, name, output, data, spec)
     # the corners of the domain must be cases the model can build
     for corner in itertools.product(*[(a[0], a[-1]) for a in spec.axes]):
@@ -526,7 +515,7 @@ def as_study(path, text: str | None = None):
     """The explore file as a Study for ``status``, ``report``, ``show`` and ``open_study``:
     every grid point and seed whose case has run (or failed) in its output, in grid order (the
     sequence explore ran them in depends on the batch size; the set does not)."""
-    plan = load(path)
+    plan = load(path, text)
     nodes = itertools.product(*[range(len(a)) for a in plan.spec.axes])
     pairs = [(nd, k) for nd in nodes for k in range(plan.spec.max_seeds)]
     study, _ = _study(plan, pairs)
@@ -544,6 +533,31 @@ def value_of(ds, quantity: str) -> float:
     if quantity in LENGTHS:
         v /= float(ds["sample_length"].values)
     return v
+
+
+def estimate(plan: Plan) -> dict:
+    """What a search will cost, before it starts: every grid point's case (its first seed)
+    costed by ``study.cost`` (``lsmstudy plan``'s estimate), and the most cases it can run
+    (every point at its most seeds, or the budget, whichever is less) at their mean cost; and
+    the cases of a round (``2 x workers``, as ``explore`` asks them)."""
+    from lsmstudy.study.cost import case_cost, describe_cases
+
+    nodes = list(itertools.product(*[range(len(a)) for a in plan.spec.axes]))
+    study, _ = _study(plan, [(nd, 0) for nd in nodes])
+
+    def where(c, exc):
+        return ExploreError(plan.path, exc.key, f"{exc.message} (at {c.swept})")
+
+    costs = [case_cost(sz) for sz in describe_cases(study.cases, where).values()]
+    mean = sum(costs) / len(costs)
+    most = len(nodes) * plan.spec.max_seeds
+    if plan.spec.budget is not None:
+        most = min(most, plan.spec.budget)
+    core_s = most * mean
+    if plan.spec.core_hours is not None:
+        core_s = min(core_s, plan.spec.core_hours * 3600)
+    return {"points": len(nodes), "per_case": (min(costs), mean, max(costs)), "most": most,
+            "core_s": core_s}  # fmt: skip
 
 
 def explore(plan: Plan, workers=None, scheduler=None, threads=None, echo=print) -> Sampler:

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 from lsmstudy import __version__
 from lsmstudy.run.files import atomic_text
+from lsmstudy.study.header import STUDY_RECORD
 
 if TYPE_CHECKING:
     from lsmstudy.study.spec import Study
@@ -181,11 +182,34 @@ def set_aside(path: Path) -> Path:
         n += 1
 
 
+def _case_ids(study: Study) -> set[str]:
+    """The ids of the case files (done or failed) in the study's ``cases/``."""
+    try:
+        names = os.listdir(study.cases_dir)
+    except OSError:
+        return set()
+    return {n.split(".", 1)[0] for n in names if n.endswith((".nc", ".failed.json"))}
+
+
+def kept_ids(study: Study) -> dict[str, str]:
+    """{case id: study file} of the cases that other study files ran into this folder before
+    this one took it over (``run --replace``): never this study's orphans."""
+    rec = results_owner(study) or {}
+    out = {}
+    for prior in rec.get("kept", []) if isinstance(rec.get("kept"), list) else []:
+        if isinstance(prior, dict):
+            owner = recorded_path(prior.get("study_file"), study.output) or "?"
+            out.update({str(cid): owner for cid in prior.get("cases", [])})
+    return out
+
+
 def orphans(study: Study) -> list[Path]:
     """Files in ``cases/`` that belong to no case of this study (an older version of the
-    study file, another study sharing the folder), and damage maps of such cases; and the
-    untrusted case files a run set aside (``<id>.nc.corrupt``)."""
-    ids = {c.id for c in study.cases}
+    study file), and damage maps of such cases; and the untrusted entries a run set aside
+    (``<id>.nc.corrupt``: files, folders or links). The case files of another study file that
+    this one took over (``kept_ids``) are not orphans: prune never deletes another study's
+    results."""
+    ids = {c.id for c in study.cases} | set(kept_ids(study))
     out = []
     if study.cases_dir.is_dir():
         for p in sorted(study.cases_dir.iterdir()):
@@ -194,15 +218,12 @@ def orphans(study: Study) -> list[Path]:
             cid = p.name.split(".", 1)[0]
             if p.name.endswith((".nc", ".failed.json")) and cid not in ids:
                 out.append(p)
-            elif CORRUPT in p.name and p.is_file() and not p.is_symlink():
+            elif CORRUPT in p.name:
                 out.append(p)
     for p in sorted(study.output.glob("damage_map_*.*")):
         if p.stem.removeprefix("damage_map_") not in ids:
             out.append(p)
     return out
-
-
-STUDY_RECORD = ".study.json"
 
 
 def _relative(path: Path, base: Path) -> str:
@@ -220,14 +241,19 @@ def recorded_path(recorded: str | None, base: Path) -> str | None:
 
 def record_owner(study: Study) -> None:
     """Write ``<output>/.study.json``: which study file (its path relative to the folder, and
-    its digest) owns the folder."""
-    atomic_text(
-        study.output / STUDY_RECORD,
-        json.dumps(
-            {"study_file": _relative(study.path, study.output), "digest": study_digest(study)},
-            indent=1,
-        ),
-    )
+    its digest) owns the folder, and ``kept``: the study files this one took over from, each
+    with the ids of its case files left in ``cases/`` (not this study's to prune)."""
+    old = results_owner(study)
+    kept = list(old.get("kept", [])) if old and isinstance(old.get("kept"), list) else []
+    if old is not None and ownership(study)[0] == "foreign":
+        ours = {c.id for c in study.cases}
+        theirs = sorted(_case_ids(study) - ours - set(kept_ids(study)))
+        if theirs:
+            kept.append({"study_file": old.get("study_file"), "cases": theirs})
+    rec = {"study_file": _relative(study.path, study.output), "digest": study_digest(study)}
+    if kept:
+        rec["kept"] = kept
+    atomic_text(study.output / STUDY_RECORD, json.dumps(rec, indent=1))
 
 
 def results_owner(study: Study) -> dict | None:

@@ -416,7 +416,7 @@ def _run_cases(
     from distributed import as_completed
 
     from lsmstudy.kernels.cache import enabled as cache_enabled
-    from lsmstudy.kernels.cache import is_warm
+    from lsmstudy.kernels.warm import is_warm
     from lsmstudy.run.dataset import write_netcdf
     from lsmstudy.run.simulate import variant, warm_up
     from lsmstudy.study.combine import reduced

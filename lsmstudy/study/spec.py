@@ -24,7 +24,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,8 +43,14 @@ from lsmstudy.model.case import (
     section_identity,
 )
 from lsmstudy.model.case import _check_consistency as check_consistency
+from lsmstudy.study.header import (  # noqa: F401 (the front door's names, used from here too)
+    STUDY_KEYS,
+    StudyError,
+    read_file,
+    read_header,
+    read_text,
+)
 
-STUDY_KEYS = {"name": "study name (default: the file's stem)", "output": "results folder"}
 # the paper's four parameters get short names in the combined dataset
 SHORT_NAMES = {
     "voids.porosity": "porosity",
@@ -54,15 +59,6 @@ SHORT_NAMES = {
     "seed": "seed",
 }
 PAPER_KEYS = tuple(SHORT_NAMES)
-
-
-class StudyError(ValueError):
-    """Bad study input: names the file, the key and what is wrong."""
-
-    def __init__(self, path: str | Path, key: str, message: str):
-        self.path, self.key = str(path), key
-        where = f"{key}: " if key else ""
-        super().__init__(f"{path}: {where}{message}")
 
 
 def swept_label(swept: dict) -> str:
@@ -381,23 +377,6 @@ def _set(case: dict, key: str, value: Any) -> None:
         case[key] = value
 
 
-def read_text(path: Path) -> str:
-    """A study file's text; StudyError for a missing file, a folder or an unreadable one."""
-    try:
-        # utf-8-sig: a file saved with a byte-order mark (some Windows editors) reads as text
-        return path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise StudyError(path, "", "no such file") from None
-    except IsADirectoryError:
-        raise StudyError(path, "", "is a folder; give the study file (TOML) itself") from None
-    except PermissionError:
-        raise StudyError(path, "", "cannot be read (permission denied)") from None
-    except UnicodeDecodeError:
-        raise StudyError(path, "", "is not a text (TOML) file") from None
-    except OSError as exc:
-        raise StudyError(path, "", f"cannot be read: {exc.strerror or exc}") from None
-
-
 def _hint(key: str) -> str:
     """Why a known top-level key shows up inside a section: TOML reads every key after a
     ``[section]`` header as that section's key."""
@@ -445,78 +424,22 @@ def _check_materials(path, cases, swept_keys: list | None = None) -> None:
 MAX_CASES = 100_000
 
 
-def _control(text: str) -> str:
-    """What is wrong with a name's characters: a control character (NUL, newline...) or ""."""
-    for ch in text:
-        if ord(ch) < 32 or ord(ch) == 127:
-            return f"a control character ({ch!r})"
-    return ""
-
-
-def _check_name(path, name) -> None:
-    """A study's name names its folder (results/<name>): one plain folder name, never a path."""
-    if not isinstance(name, str):
-        raise StudyError(path, "study.name", f"expected a name (a string), got {name!r}")
-    if not name.strip():
-        raise StudyError(path, "study.name", f"expected a non-blank name, got {name!r}")
-    bad = _control(name)
-    if bad:
-        raise StudyError(path, "study.name", f"{bad} in the name {name!r}")
-    if "/" in name or "\\" in name:
-        raise StudyError(
-            path,
-            "study.name",
-            f"{name!r} holds a path separator; a name is one folder name (set [study] output "
-            "for another folder)",
-        )
-    if name.strip() in (".", ".."):
-        raise StudyError(
-            path, "study.name", f"{name!r} would put the results outside results/; give a name"
-        )
-    if name != name.strip():
-        raise StudyError(path, "study.name", f"{name!r} begins or ends with a space")
-
-
 def load_study(path: str | Path, text: str | None = None, max_cases: int = MAX_CASES) -> Study:
     """Read, check and expand a study file; raises StudyError naming the file and key.
 
     Relative paths in the file (``[study] output``, and the default ``results/<name>``) are
     relative to the study file's folder, not to where the command runs.
     """
-    path = Path(path)
-    if text is None:
-        text = read_text(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(path, "", f"not valid TOML: {exc}") from None
+    path, text, data = read_file(path, text)
     if "explore" in data and "sweep" not in data:
-        # an explore file (issue 20): its cases are the points it has run
-        from lsmstudy.study.explore import ExploreError, as_study
-
-        try:
-            return as_study(path, text)
-        except ExploreError as exc:
-            raise StudyError(path, exc.key, exc.message) from None
+        raise StudyError(
+            path, "explore", "an explore file: read it with reader.read_study (or explore.load)"
+        )
     allowed = [*SCHEMA, *TOP_LEVEL, "study", "sweep"]
     for key in data:
         if key not in allowed:
             raise StudyError(path, key, f"unknown section{nearest(key, allowed)}")
-    meta = data.pop("study", {}) or {}
-    if not isinstance(meta, dict):
-        raise StudyError(path, "study", "expected a table")
-    for key in meta:
-        if key not in STUDY_KEYS:
-            raise StudyError(path, f"study.{key}", f"unknown key{nearest(key, STUDY_KEYS)}")
-    name = meta.get("name", path.stem)
-    _check_name(path, name)
-    output = meta.get("output", str(Path("results") / name))
-    if not isinstance(output, str) or not output.strip():
-        raise StudyError(path, "study.output", f"expected a folder name, got {output!r}")
-    bad = _control(output)
-    if bad:
-        raise StudyError(path, "study.output", f"{bad} in the folder name {output!r}")
-    output = path.parent / Path(output).expanduser()
+    name, output = read_header(path, data)
     sweep = data.pop("sweep", None)
     factors = [] if sweep is None else parse_sweep(path, sweep, max_cases)
     n_cases = math.prod(len(vals) for _, vals in factors)

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from lsmstudy.model.case import AUTO, CaseError, nearest, resolve_case
-from lsmstudy.study.spec import STUDY_KEYS, Case, Study, StudyError, case_id, read_text
+from lsmstudy.study.header import read_file, read_header
+from lsmstudy.study.spec import Case, Study, StudyError, case_id
 
 # -- the levers ---------------------------------------------------------------------------
 # name: (doc, the base's value from a resolved case, the finest is the "max" or "min" level,
@@ -79,13 +79,47 @@ class Plan:
 
 
 # -- reading a convergence file -------------------------------------------------------------
-def _numbers(path, key: str, value: Any, integer: bool = False) -> list:
+#: ``time_step_factor = [..., "limit"]``: this share of the base scene's stability limit (its
+#: lattice, rotation, damping and flyer; ``scene.time_step_factor_limit``), rounded down to
+#: 4 decimals. 0.98 is the share the first accuracy studies typed in (0.85 of the undamped
+#: 0.866); a level taken from the limit follows the default when the default moves (the
+#: damped default's limit is 0.7956, and a typed 0.85 made every accuracy study unplannable).
+LIMIT = "limit"
+#: the levers whose level may be 0 (no damping, no skin); every other level is > 0 (0
+#: particles per void divided by zero; a time step, an interval or an end of 0 is no run)
+ZERO_LEVELS = ("damping_ratio", "contact_skin")
+LIMIT_SHARE = 0.98
+
+
+def limit_level(base: dict) -> float:
+    """The level ``"limit"`` of ``time_step_factor`` for a resolved base case."""
+    from lsmstudy.model.scene import time_step_factor_limit
+
+    return math.floor(LIMIT_SHARE * time_step_factor_limit(base) * 1e4) / 1e4
+
+
+def _numbers(path, key: str, value: Any, integer: bool = False, base: dict | None = None) -> list:
+    """A lever's levels checked: numbers >= 0 (``"limit"`` too for ``time_step_factor``, with
+    the resolved ``base``: :func:`limit_level`)."""
     if not isinstance(value, list) or not value:
         raise ConvergeError(path, f"converge.{key}", f"expected a non-empty list, got {value!r}")
     out = []
     for v in value:
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
-            raise ConvergeError(path, f"converge.{key}", f"expected numbers >= 0, got {v!r}")
+        if v == LIMIT and key == "time_step_factor" and base is not None:
+            out.append(limit_level(base))
+            continue
+        low = 0 if key in ZERO_LEVELS or key not in LEVERS else None
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, int | float)
+            or not math.isfinite(v)
+            or (v < 0 if low == 0 else v <= 0)
+        ):
+            what = ">= 0" if low == 0 else "> 0"
+            also = ' (or "limit")' if key == "time_step_factor" else ""
+            raise ConvergeError(
+                path, f"converge.{key}", f"expected numbers {what}{also}, got {v!r}"
+            )
         out.append(int(v) if integer else float(v))
     return out
 
@@ -189,9 +223,8 @@ def order_length(lever: str, value: float) -> float:
 
 def load_plan(path: str | Path, text: str | None = None) -> Plan:
     """Read a convergence file and expand it into the cases of a Study (ids as ``run``)."""
-    path = Path(path)
-    text = read_text(path) if text is None else text
-    data, spec, name, output, base = _read(path, text)
+    path, text, data = read_file(path, text)
+    data, spec, name, output, base = _read(path, data)
     conventions, n_seeds, width_seeds = _check_spec(path, spec)
     runs, cases = _expand(path, data, base, spec, conventions, n_seeds, width_seeds)
     tolerances = _tolerances(path, spec)
@@ -201,24 +234,15 @@ def load_plan(path: str | Path, text: str | None = None) -> Plan:
     return Plan(study, runs, tolerances, base, spec)
 
 
-def _read(path: Path, text: str) -> tuple:
+def _read(path: Path, data: dict) -> tuple:
     """(the scene's sections, [converge], the study's name, its output folder, the resolved
-    base case) of a convergence file's text."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConvergeError(path, "", f"not valid TOML: {exc}") from None
+    base case) of a convergence file's TOML."""
     if "sweep" in data:
         raise ConvergeError(path, "sweep", "a convergence file varies its levers in [converge]")
     spec = data.pop("converge", None)
     if not isinstance(spec, dict) or not spec:
         raise ConvergeError(path, "converge", "a convergence file needs a [converge] section")
-    meta = data.pop("study", {}) or {}
-    for key in meta:
-        if key not in STUDY_KEYS:
-            raise ConvergeError(path, f"study.{key}", f"unknown key{nearest(key, STUDY_KEYS)}")
-    name = meta.get("name", path.stem)
-    output = path.parent / Path(meta.get("output", str(Path("results") / name))).expanduser()
+    name, output = read_header(path, data)
     try:
         base = resolve_case(data)
     except CaseError as exc:
@@ -282,7 +306,7 @@ def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[
     for lever in LEVERS:
         if lever not in spec:
             continue
-        values = _numbers(path, lever, spec[lever])
+        values = _numbers(path, lever, spec[lever], base=base)
         b = base_level(lever, base)
         levels = sorted(set(values) | ({b} if not math.isnan(b) else set()))
         ref = finest(lever, [v for v in levels if math.isfinite(v)] or levels)
@@ -303,7 +327,7 @@ def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[
                 path, f"converge.combine[{g}]", "a combination names two levers with their lists"
             )
         (l1, v1), (l2, v2) = combo.items()
-        v1, v2 = _numbers(path, l1, v1), _numbers(path, l2, v2)
+        v1, v2 = _numbers(path, l1, v1, base=base), _numbers(path, l2, v2, base=base)
         ref = (finest(l1, v1), finest(l2, v2))
         b = (base_level(l1, base), base_level(l2, base))
         group = f"{l1} x {l2}"

@@ -9,8 +9,9 @@ what each figure shows and why each measure is defined as it is.
 
 - ``measures``: the measures, each a small function of a case's records;
 - ``runs``: a study's done cases, the claims and drawn figures, the shared helpers, and the
-  driver (run the studies, draw the figures, write the summary);
+  driver (run the studies, write the summary);
 - ``f1_records`` ... ``f9_flyers``: one figure each;
+- ``catalogue``: which study each figure is drawn from, and the drawing of them;
 - ``__main__``: the command line.
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from lsmstudy.analysis.figures.catalogue import FIGURES, draw
 from lsmstudy.analysis.figures.f1_records import figure_records
 from lsmstudy.analysis.figures.f2_snapshots import figure_snapshots
 from lsmstudy.analysis.figures.f3_voids import figure_voids
@@ -56,30 +58,10 @@ from lsmstudy.analysis.figures.runs import (
     Claim,
     Drawn,
     Runs,
-    draw,
     load_studies,
     run,
     write_summary,
 )
-
-# each figure: (the study it is drawn from, its function)
-FIGURES = {
-    "F1": ("waves", figure_records),
-    "F2": ("snapshots", figure_snapshots),
-    "F3": ("shielding", figure_voids),
-    "F4": ("shielding", figure_profiles),
-    "F5": ("shielding", figure_shielding),
-    "F6": ("waves", figure_waves),
-    "F7": ("waves", figure_hel),
-    "F8": ("shielding", figure_energy),
-    "F9": ("flyers", figure_flyers),
-    # the free-rear contrast of the shielding figures, drawn into free-rear/ (issue 18)
-    "F3-free": ("shielding-free", figure_voids),
-    "F4-free": ("shielding-free", figure_profiles),
-    "F5-free": ("shielding-free", figure_shielding),
-    "F8-free": ("shielding-free", figure_energy),
-    "F5-converge": ("shielding-converge", figure_shielding_convergence),
-}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

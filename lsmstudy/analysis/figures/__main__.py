@@ -15,12 +15,11 @@ from typing import Annotated
 
 import typer
 
-from lsmstudy.analysis.figures import FIGURES
+from lsmstudy.analysis.figures.catalogue import FIGURES, draw
 from lsmstudy.analysis.figures.runs import (
     DOC_FIGURES,
     QUICK_FIGURES,
     REPO,
-    draw,
     load_studies,
     run,
     write_summary,

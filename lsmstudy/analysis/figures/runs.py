@@ -9,8 +9,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -157,41 +156,6 @@ def run(studies: dict, workers: int | None = None, echo=print) -> dict:
         if summary.failed:
             echo(f"{name}: {len(summary.failed)} cases failed (see {study.cases_dir})")
     return wall
-
-
-def draw(studies: dict, out: Path, names: Sequence[str] | None = None, echo=print) -> list:
-    """Draw the named figures (default: all of them) into ``out`` from the studies' case files."""
-    # the registry is the package's: it imports the figure modules, which import this one
-    from lsmstudy.analysis.figures import FIGURES
-
-    names = tuple(FIGURES) if names is None else names
-    plt = _plt()
-    out.mkdir(parents=True, exist_ok=True)
-    runs = {}
-    drawn = []
-    for name in names:
-        study_name, fn = FIGURES[name]
-        if study_name not in runs:
-            runs[study_name] = Runs(studies[study_name])
-        r = runs[study_name]
-        if not r.items:
-            echo(f"{name}: no finished case in {studies[study_name].output}; not drawn")
-            continue
-        # a variant of a figure (F3-free) is drawn into a folder of its own, under its name
-        where = out / "free-rear" if name.endswith("-free") else out
-        where.mkdir(parents=True, exist_ok=True)
-        d = fn(r, where, plt)
-        if d is None:
-            echo(f"{name}: the case files of {study_name} hold nothing to draw it from; not drawn")
-            continue
-        # a variant is drawn by its figure's function, which names it after the figure
-        d = replace(d, name=name)
-        drawn.append(d)
-        held = [c.held for c in d.claims]
-        echo(
-            f"{name}: {Path(d.path).name}; claims held {sum(bool(h) for h in held)} of {len(held)}"
-        )
-    return drawn
 
 
 def write_summary(drawn: list, out: Path, meta: dict) -> Path:

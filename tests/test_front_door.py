@@ -1,0 +1,187 @@
+"""One front door (issue 36): every command reads a file's [study] section through
+``study.header`` and refuses a bad one the same way, writing nothing. Through the real command
+line (Typer's runner, in this process: each refusal comes before any case is built), with one
+check through the installed script."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from lsmstudy.cli import app
+
+SCENE = """
+[sample]
+length = 0.2e-3
+width = 40e-6
+particle_diameter = 10e-6
+[drive]
+kind = "flyer"
+thickness = 50e-6
+velocity = 300.0
+[outputs]
+n_probes = 1
+"""
+
+KINDS = {
+    "study": SCENE + "[sweep]\nseed = [0, 1]\n",
+    "converge": SCENE + "[converge]\ntime_step_factor = [0.05, 0.1]\n",
+    "explore": SCENE
+    + """[voids]
+diameter = 20e-6
+[explore]
+parameters = { "voids.porosity" = [0.0, 0.2] }
+points = { "voids.porosity" = 3 }
+quantity = "damaged_depth"
+goal = "contour"
+level = 0.5
+seeds = { min = 1, max = 2, start = 0 }
+budget = 4
+""",
+    "calibrate": (Path(__file__).parents[1] / "studies/materials/alumina.toml")
+    .read_text()
+    .split("[material]", 1)[1]
+    .join(["[material]", ""]),
+}
+# every command and the kind of file it takes
+COMMANDS = {
+    "run": "study",
+    "plan": "study",
+    "status": "study",
+    "report": "study",
+    "show": "study",
+    "prune": "study",
+    "converge": "converge",
+    "calibrate": "calibrate",
+    "explore": "explore",
+}
+BAD_NAMES = {
+    "dot-dot": '".."',
+    "parent": '"../x"',
+    "absolute": '"/abs/path"',
+    "control": '"a\\nb"',
+    "long": '"' + "n" * 300 + '"',
+    "integer": "123",
+    "empty": '""',
+}
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    res = runner.invoke(app, [str(a) for a in args])
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    return res
+
+
+def write(folder: Path, kind: str, study: str, file: str = "s.toml") -> Path:
+    path = folder / file
+    path.write_text(f"[study]\n{study}\n" + KINDS[kind])
+    return path
+
+
+def tree(folder: Path) -> list[str]:
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("bad", BAD_NAMES)
+def test_every_command_refuses_a_bad_name_and_writes_nothing(tmp_path, command, bad):
+    """A name that is not one plain folder name: exit 2, the key named, nothing written
+    anywhere under the test's folder (the study file's folder, its parent and beyond)."""
+    inner = tmp_path / "a" / "b"
+    inner.mkdir(parents=True)
+    path = write(inner, COMMANDS[command], f"name = {BAD_NAMES[bad]}")
+    before = tree(tmp_path)
+    res = invoke(command, path)
+    assert res.exit_code == 2, (res.exit_code, res.output)
+    assert "study.name" in res.output and "Traceback" not in res.output, res.output
+    assert tree(tmp_path) == before
+    assert not Path("/abs/path").exists()
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_refuses_the_study_files_own_folder_as_its_results(tmp_path, command):
+    """output = "." (and ".."): the tool's study.toml, report.md and cases/ would land among
+    the user's files, and prune would delete there. The user's files are left as they were."""
+    own = tmp_path / "work"
+    own.mkdir()
+    (own / "report.md").write_text("my notes\n")
+    for output in (".", ".."):
+        path = write(own, COMMANDS[command], f'name = "x"\noutput = "{output}"', "study.toml")
+        text = path.read_text()
+        res = invoke(command, path)
+        assert res.exit_code == 2, (output, res.output)
+        assert "study.output" in res.output and "own folder" in res.output, res.output
+        assert path.read_text() == text and (own / "report.md").read_text() == "my notes\n"
+        assert tree(tmp_path) == ["work", "work/report.md", "work/study.toml"]
+
+
+def test_a_folder_of_the_users_own_files_is_refused_an_empty_or_own_one_taken(tmp_path):
+    path = write(tmp_path, "study", 'name = "x"\noutput = "mine"')
+    (tmp_path / "mine").mkdir()
+    assert invoke("plan", path).exit_code == 0  # empty: fine
+    (tmp_path / "mine" / "data.csv").write_text("1,2\n")
+    res = invoke("plan", path)
+    assert res.exit_code == 2 and "lsmstudy did not make (data.csv)" in res.output, res.output
+    (tmp_path / "mine" / ".study.json").write_text("{}")  # one of lsmstudy's
+    assert invoke("plan", path).exit_code == 0
+
+
+def test_the_copy_a_run_keeps_is_refused(tmp_path):
+    """``run`` on ``<output>/study.toml`` recomputed every case into results/x/results/x."""
+    out = tmp_path / "results" / "x"
+    out.mkdir(parents=True)
+    (out / ".study.json").write_text('{"study_file": "../../s.toml"}')
+    copy = out / "study.toml"
+    copy.write_text("[study]\nname = 'x'\n" + KINDS["study"])
+    for command in ("run", "plan", "status"):
+        res = invoke(command, copy)
+        assert res.exit_code == 2 and "the copy of a study file" in res.output, res.output
+    assert tree(out) == [".study.json", "study.toml"]
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_missing_folder_garbage_and_empty_files_are_messages(tmp_path, command):
+    """converge and calibrate raised an uncaught StudyError on these; an empty study file was
+    planned as one all-defaults case without a word."""
+    (tmp_path / "garbage.toml").write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe")
+    (tmp_path / "empty.toml").write_text("")
+    (tmp_path / "folder.toml").mkdir()
+    for name, words in (
+        ("missing.toml", "no such file"),
+        ("folder.toml", "is a folder"),
+        ("garbage.toml", "not a text"),
+        ("empty.toml", "is empty"),
+    ):
+        res = invoke(command, tmp_path / name)
+        assert res.exit_code == 2, (name, res.exit_code, res.output)
+        assert words in res.output and "Traceback" not in res.output, res.output
+
+
+@pytest.mark.parametrize(
+    "levels, words",
+    [
+        ("particles_per_void = [0.0, 5]", "expected numbers > 0"),
+        ("time_step_factor = [0.0, 0.1]", "expected numbers > 0"),
+        ('time_step_factor = ["fast"]', 'or "limit"'),
+        ("damping_ratio = [-0.1]", "expected numbers >= 0"),
+    ],
+)
+def test_converge_levels_that_cannot_run_are_refused(tmp_path, levels, words):
+    """particles_per_void = 0 raised a ZeroDivisionError."""
+    path = tmp_path / "c.toml"
+    path.write_text(SCENE + "[voids]\ndiameter = 20e-6\n[converge]\n" + levels + "\n")
+    res = invoke("converge", path, "--plan")
+    assert res.exit_code == 2 and words in res.output, res.output
+
+
+def test_the_installed_script_refuses_the_same_way(tmp_path):
+    path = write(tmp_path, "calibrate", 'name = "../../../elsewhere/x"')
+    script = Path(sys.executable).parent / "lsmstudy"
+    res = subprocess.run([str(script), "calibrate", str(path)], capture_output=True, text=True)
+    assert res.returncode == 2 and "study.name" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+    assert tree(tmp_path) == ["s.toml"]
