@@ -58,6 +58,25 @@ class Clock:
     sparse_settling: bool = False
 
 
+def time_step_limit(
+    spr: Springs, rotation: bool, damping_ratio: float, flyer: Springs | None = None
+) -> tuple[float, str]:
+    """(the largest stable time_step_factor C, what bounds it): the target's lattice alone
+    (``stability.max_time_step_factor``), or with a flyer of another material the smallest of
+    its three limits (``stability.flyer_time_step_factor``)."""
+    if flyer is None:
+        return max_time_step_factor(spr, rotation, damping_ratio), "this lattice"
+    c_max, which = flyer_time_step_factor(
+        spr, flyer, interface_stiffness(flyer.k_n, spr.k_n), rotation, damping_ratio
+    )
+    where = {
+        "target": "the target's lattice",
+        "flyer": "the flyer's lattice (C in units of the target's d / c_L)",
+        "interface": "the flyer-target interface",
+    }[which]
+    return c_max, where
+
+
 def clock(
     case: dict,
     spr: Springs,
@@ -77,18 +96,7 @@ def clock(
     a flyer of another material, whose lattice and contact with the target bound dt too.
     """
     num = case["numerics"]
-    where = "this lattice"
-    if flyer is None:
-        c_max = max_time_step_factor(spr, rotation, num["damping_ratio"])
-    else:
-        c_max, which = flyer_time_step_factor(
-            spr, flyer, interface_stiffness(flyer.k_n, spr.k_n), rotation, num["damping_ratio"]
-        )
-        where = {
-            "target": "the target's lattice",
-            "flyer": "the flyer's lattice (C in units of the target's d / c_L)",
-            "interface": "the flyer-target interface",
-        }[which]
+    c_max, where = time_step_limit(spr, rotation, num["damping_ratio"], flyer)
     c = num["time_step_factor"]
     if c > c_max:
         raise TimeStepError(

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lsmstudy.model.case import AUTO, CaseError
-from lsmstudy.model.clock import clock
+from lsmstudy.model.clock import clock, time_step_limit
 from lsmstudy.model.flyer import Flyer, build_flyer, interface_stiffness
 from lsmstudy.model.lattice import (
     ROW_SPACING,
@@ -369,6 +369,18 @@ def describe(case: dict, check_voids: bool = True) -> dict:
         "rotation": rotation,
         "contacts": contacts,
     }
+
+
+def time_step_factor_limit(case: dict) -> float:
+    """The largest stable ``numerics.time_step_factor`` of a resolved case: its lattice's, with
+    its rotation and damping, and with a flyer of another material the smallest of the
+    target's, the flyer's and their interface's (``clock.time_step_limit``, which ``clock``
+    refuses a case above)."""
+    mat, spr, _, n_cols, n_flyer = geometry(case)
+    rotation, _ = switches(case)
+    flyer = build_flyer(case, mat, n_flyer, n_cols)
+    springs_f = None if flyer is None else flyer.springs
+    return time_step_limit(spr, rotation, case["numerics"]["damping_ratio"], springs_f)[0]
 
 
 def build_scene(case: dict) -> Scene:

@@ -5,7 +5,7 @@ A convergence file is a study file whose ``[sweep]`` is replaced by a ``[converg
     [converge]
     particles_per_void = [3.54, 5, 7.07, 10, 14.1]  # d = voids.diameter / n
     conventions = ["griffith", "strength"]         # the d lever under each refinement rule
-    time_step_factor = [0.05, 0.1, 0.2, 0.4, 0.8]  # C, up to the stability limit (0.866)
+    time_step_factor = [0.05, 0.1, 0.2, 0.4, "limit"]  # C; "limit": 0.98 of the base's limit
     end_transits = [2, 4, 8, 16]                   # explicit end times, in L / c_L
     settle_tolerance = [1e-2, 1e-3, 1e-4]          # the auto end's settling test
     contact_skin = [0.1, 0.3, 1.0]                 # in d
