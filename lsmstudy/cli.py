@@ -921,6 +921,59 @@ def prune_command(
         typer.echo(f"{plural(len(extra), 'file')}; run with --yes to delete them")
 
 
+def _folder_size(folder: Path) -> int:
+    total = 0
+    for p in folder.rglob("*"):
+        with contextlib.suppress(OSError):
+            if p.is_file() and not p.is_symlink():
+                total += p.stat().st_size
+    return total
+
+
+@app.command(
+    "cache",
+    epilog="\b\nExamples:\n  lsmstudy cache\n  lsmstudy cache --clear",
+)
+def cache_command(
+    clear: Annotated[
+        bool, typer.Option("--clear", help="delete every compiled kernel (recompiled on next use)")
+    ] = False,
+) -> None:
+    """The compiled kernels' cache: its folder, its size and the variants compiled into it;
+    --clear empties it (and the folders of other versions, and any set aside as poisoned)."""
+    from lsmstudy.kernels.cache import cache_dir, enabled
+
+    folder = cache_dir()
+    root = folder.parent
+    others = sorted(p for p in root.iterdir() if p != folder) if root.is_dir() else []
+    if clear:
+        removed = [p for p in [folder, *others] if p.exists()]
+        try:
+            for p in removed:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        except OSError as exc:
+            _os_error(exc, f"cannot delete the kernel cache in {root}")
+        typer.echo(
+            f"deleted {len(removed)} folder(s) under {root}; the kernels compile on next use"
+        )
+        return
+    state = "on" if enabled() else "off (LSMSTUDY_NUMBA_CACHE=0)"
+    typer.echo(f"kernel cache ({state}): {folder}")
+    if folder.is_dir():
+        warm = sorted(m.name.rsplit("-", 1)[-1] for m in folder.glob(".warm*-r?d?"))
+        names = {"r1d1": "rotation, damped", "r1d0": "rotation, undamped",
+                 "r0d1": "no rotation, damped", "r0d0": "no rotation, undamped"}  # fmt: skip
+        typer.echo(f"  {_folder_size(folder) / 2**20:.1f} MiB, {len(list(folder.rglob('*.nbc')))} "
+                   "compiled entries")  # fmt: skip
+        shown = "; ".join(names.get(w, w) for w in warm) or "none yet"
+        typer.echo(f"  variants compiled: {shown}")
+    else:
+        typer.echo("  empty: the kernels compile on first use (about a minute per variant)")
+    for p in others:
+        kind = "set aside as poisoned" if ".poisoned-" in p.name else "another version's"
+        typer.echo(f"  {kind}: {p.name}, {_folder_size(p) / 2**20:.1f} MiB (--clear deletes it)")
+
+
 def _progress_printer():
     """A bar on a terminal (redrawn per percent); every 25 % elsewhere (logs stay short)."""
     tty = sys.stderr.isatty()

@@ -60,13 +60,16 @@ def warm_up(which=(DEFAULT_VARIANT,)) -> float:
     damping) pairs; ``ALL_VARIANTS`` for all) on a tiny scene, once per process and variant;
     returns the seconds this call took (0 where all were done). ``run.threads.compile_time``
     keeps the process's sum, the same for every case of a variant compiled before."""
-    from lsmstudy.kernels.warm import mark_warm
+    from lsmstudy.kernels.warm import is_warm, mark_warm
+    from lsmstudy.run.cache_check import check_new_folder
     from lsmstudy.run.simulation import Simulation
 
     t0 = _time.perf_counter()
     new = [(bool(r), bool(d)) for r, d in which if (bool(r), bool(d)) not in _WARM]
     if not new:  # the process's compile_time stays what it was
         return 0.0
+    # the variants this warm-up compiles into the cache (no marker yet): checked after it
+    filled = [key for key in new if not is_warm((key,))]
     for key in new:
         scene = build_scene(resolve_case(warm_up_case(*key)))
         Simulation(scene).run(compiled_samples=False)  # the samples of a large scene, in Python
@@ -74,6 +77,8 @@ def warm_up(which=(DEFAULT_VARIANT,)) -> float:
         sim.run(compiled_samples=True)  # and a small scene's, inside the compiled loop
         _WARM.add(key)
         mark_warm(key)
+    if filled:
+        check_new_folder(filled)
     dt = _time.perf_counter() - t0
     if _COMPILE_TIME:
         _COMPILE_TIME[0] += dt
