@@ -94,12 +94,12 @@ def test_every_command_refuses_a_bad_name_and_writes_nothing(tmp_path, command, 
     inner = tmp_path / "a" / "b"
     inner.mkdir(parents=True)
     path = write(inner, COMMANDS[command], f"name = {BAD_NAMES[bad]}")
-    before = tree(tmp_path)
+    before, outside = tree(tmp_path), Path("/abs/path").exists()
     res = invoke(command, path)
     assert res.exit_code == 2, (res.exit_code, res.output)
     assert "study.name" in res.output and "Traceback" not in res.output, res.output
     assert tree(tmp_path) == before
-    assert not Path("/abs/path").exists()
+    assert Path("/abs/path").exists() == outside  # (ecd79b1's converge wrote a study there)
 
 
 @pytest.mark.parametrize("command", COMMANDS)

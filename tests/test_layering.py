@@ -87,7 +87,7 @@ def test_no_import_runs_upward():
 def test_every_module_is_in_a_layer():
     for path in PKG.rglob("*.py"):
         rel = path.relative_to(PKG)
-        assert rel.parts[0] in {"__init__.py", "__main__.py", "cli.py", *LAYERS}, rel
+        assert rel.parts[0] in {"__init__.py", "__main__.py", *LAYERS}, rel
 
 
 def test_the_checker_catches_an_upward_import(tmp_path):

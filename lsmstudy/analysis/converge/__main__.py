@@ -1,6 +1,6 @@
 """``python -m lsmstudy.analysis.converge document TEMPLATE OUT FILE...``: docs/accuracy.md from
 its template and the convergence files' reports (make accuracy's last step), a Typer app in the
-style of ``lsmstudy`` (lsmstudy/cli.py)."""
+style of ``lsmstudy`` (lsmstudy/cli/)."""
 
 from __future__ import annotations
 

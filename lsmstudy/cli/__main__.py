@@ -1,0 +1,5 @@
+"""``python -m lsmstudy.cli``: the command line."""
+
+from lsmstudy.cli import main
+
+main()
