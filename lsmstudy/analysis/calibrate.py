@@ -276,20 +276,12 @@ def density(spr) -> float:
 
 def _study(plan: Plan, cases: list[tuple[str, dict]]):
     """A Study of these cases on the platform (``<output>/cases``, resume, the lock)."""
-    from lsmstudy.study.spec import Case, Study, case_id
+    from lsmstudy.study.spec import CaseSet
 
-    study = Study(plan.path, plan.text, plan.name, plan.output, {}, [])
-    seen = {}
+    found = CaseSet(plan.path, CalibrateError)
     for label, case in cases:
-        try:
-            resolved = resolve_case(case)
-        except CaseError as exc:
-            raise CalibrateError(plan.path, exc.key, f"{exc.message} (in {label})") from None
-        cid = case_id(resolved)
-        if cid not in seen:
-            seen[cid] = Case(cid, len(seen), resolved, {"calibrate": label})
-    study.cases = list(seen.values())
-    return study
+        found.add(case, {"calibrate": label}, f"in {label}")
+    return found.study(plan.text, plan.name, plan.output)
 
 
 def run_cases(plan: Plan, cases: list[tuple[str, dict]], workers=None, threads=None, echo=print):

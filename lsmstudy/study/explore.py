@@ -491,24 +491,17 @@ def _factors(plan: Plan) -> list:
 
 def _study(plan: Plan, batch: list[tuple]):
     """A Study of these (node, seed index) pairs: the platform's view of explore's cases."""
-    from lsmstudy.study.spec import Case, Study, case_id
+    from lsmstudy.study.spec import CaseSet
 
-    study = Study(plan.path, plan.text, plan.name, plan.output, plan.base, _factors(plan))
-    cases, ids = [], []
+    found, ids = CaseSet(plan.path, ExploreError), []
     for node, k in batch:
         values = [plan.spec.axes[j][i] for j, i in enumerate(node)]
-        try:
-            resolved = resolve_case(case_at(plan, values, plan.spec.seed_start + k))
-        except CaseError as exc:
-            at = ", ".join(f"{key} = {v:g}" for key, v in zip(plan.spec.keys, values, strict=True))
-            raise ExploreError(plan.path, exc.key, f"{exc.message} (at {at})") from None
-        cid = case_id(resolved)
+        at = ", ".join(f"{key} = {v:g}" for key, v in zip(plan.spec.keys, values, strict=True))
         swept = {key: float(v) for key, v in zip(plan.spec.keys, values, strict=True)}
         swept["seed"] = plan.spec.seed_start + k
-        cases.append(Case(cid, len(cases), resolved, swept))
-        ids.append(cid)
-    study.cases = cases
-    return study, ids
+        case = case_at(plan, values, plan.spec.seed_start + k)
+        ids.append(found.add(case, swept, f"at {at}"))
+    return found.study(plan.text, plan.name, plan.output, plan.base, _factors(plan)), ids
 
 
 def as_study(path, text: str | None = None):

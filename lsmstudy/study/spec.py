@@ -147,6 +147,35 @@ class Study:
         return [k for k in self.swept_keys if k.startswith(("drive.", "material.")) or k == d]
 
 
+class CaseSet:
+    """The resolved cases of a study made one case at a time (converge's levels, calibrate's
+    virtual experiments, explore's points), in the order added: each resolved and its id made
+    once, a case added again kept once, and a CaseError raised as the caller's error naming
+    where the case came from (``error(path, key, message)``, a StudyError)."""
+
+    def __init__(self, path: Path, error: type = StudyError):
+        self.path, self.error = Path(path), error
+        self.cases: dict[str, Case] = {}
+
+    def add(self, case: dict, swept: dict, where: str) -> str:
+        """Resolve ``case`` (an unresolved mapping), keep it under its id; returns the id."""
+        try:
+            resolved = resolve_case(case)
+        except CaseError as exc:
+            raise self.error(self.path, exc.key, f"{exc.message} ({where})") from None
+        cid = case_id(resolved)
+        if cid not in self.cases:
+            self.cases[cid] = Case(cid, len(self.cases), resolved, swept)
+        return cid
+
+    def study(self, text: str, name: str, output: Path, base=None, factors=()) -> Study:
+        """The Study of these cases, on the platform of ``run`` (its folder, resume, lock)."""
+        return Study(
+            self.path, text, name, output, {} if base is None else base, list(factors),
+            list(self.cases.values()),
+        )  # fmt: skip
+
+
 def case_id(resolved: dict) -> str:
     """A hash of the full resolved parameters and the model version (12 hex digits); keys
     added later are left out while at their default (``case.case_identity``)."""

@@ -12,7 +12,7 @@ from typing import Any
 
 from lsmstudy.model.case import AUTO, CaseError, nearest, resolve_case
 from lsmstudy.study.header import read_file, read_header
-from lsmstudy.study.spec import Case, Study, StudyError, case_id
+from lsmstudy.study.spec import CaseSet, Study, StudyError
 
 # -- the levers ---------------------------------------------------------------------------
 # name: (doc, the base's value from a resolved case, the finest is the "max" or "min" level,
@@ -226,12 +226,9 @@ def load_plan(path: str | Path, text: str | None = None) -> Plan:
     path, text, data = read_file(path, text)
     data, spec, name, output, base = _read(path, data)
     conventions, n_seeds, width_seeds = _check_spec(path, spec)
-    runs, cases = _expand(path, data, base, spec, conventions, n_seeds, width_seeds)
+    runs, found = _expand(path, data, base, spec, conventions, n_seeds, width_seeds)
     tolerances = _tolerances(path, spec)
-    study = Study(path, text, name, output, data, [])
-    for index, (cid, (resolved, swept)) in enumerate(cases.items()):
-        study.cases.append(Case(cid, index, resolved, swept))
-    return Plan(study, runs, tolerances, base, spec)
+    return Plan(found.study(text, name, output, data), runs, tolerances, base, spec)
 
 
 def _read(path: Path, data: dict) -> tuple:
@@ -270,11 +267,11 @@ def _check_spec(path: Path, spec: dict) -> tuple[list, int, int]:
     return conventions, n_seeds, width_seeds
 
 
-def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[list, dict]:
-    """(the runs in file order, {case id: (resolved case, its swept record)}): each lever's
+def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[list, CaseSet]:
+    """(the runs in file order, their cases in the order first met): each lever's
     levels about the base (under each convention for particles_per_void; with each width
     seed for voids_across), each combination's grid, then the seeds."""
-    runs, cases = [], {}
+    runs, found = [], CaseSet(path, ConvergeError)
 
     def add(group, levers, level, settings, seed=None, reference=False, is_base=False):
         """One run: ``settings`` [(lever, value)] applied to the base scene (a value equal to
@@ -293,15 +290,9 @@ def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[
         if seed is not None:
             case["seed"] = seed
         label = f"converge.{group} = {', '.join(map(str, level))}"
-        try:
-            resolved = resolve_case(case)
-        except CaseError as exc:
-            raise ConvergeError(path, exc.key, f"{exc.message} (in {label})") from None
-        cid = case_id(resolved)
-        cases.setdefault(cid, (resolved, {"group": group, "level": list(map(str, level))}))
-        runs.append(
-            Run(group, tuple(levers), tuple(level), resolved["seed"], cid, reference, is_base)
-        )
+        cid = found.add(case, {"group": group, "level": list(map(str, level))}, f"in {label}")
+        seed = found.cases[cid].case["seed"]
+        runs.append(Run(group, tuple(levers), tuple(level), seed, cid, reference, is_base))
 
     for lever in LEVERS:
         if lever not in spec:
@@ -336,7 +327,7 @@ def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[
                 add(group, (l1, l2), (x, y), [(l1, x), (l2, y)], None, (x, y) == ref, (x, y) == b)
     for s in range(n_seeds):
         add("seeds", ("seed",), (s,), [], s, False, s == base["seed"])
-    return runs, cases
+    return runs, found
 
 
 def _tolerances(path: Path, spec: dict) -> list[dict]:
