@@ -9,13 +9,13 @@ import numpy as np
 
 from lsmstudy.analysis.figures.measures import share_in, void_states_by_depth
 from lsmstudy.analysis.figures.runs import (
-    SEED_MARKERS,
     Claim,
     Drawn,
     Runs,
     _mean_sd,
     _pct,
     _save,
+    seed_marker,
 )
 from lsmstudy.analysis.plotting import colours as colour_scale
 
@@ -33,7 +33,7 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
         squeeze=False,
         layout="constrained",
     )
-    numbers, claims = {}, []
+    numbers = {}
     ds0 = runs.items[0][1]
     length = float(ds0.sample_length)
     n_bins = 8
@@ -57,7 +57,7 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
                     lw=0.6,
                     alpha=0.6,
                     ls="",
-                    marker=SEED_MARKERS[s_i % 5],
+                    marker=seed_marker(s_i),
                     ms=2.5,
                 )
             if not per_seed:
@@ -104,26 +104,42 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
     axes[0, 0].set_ylabel("share of the voids at that depth")
     axes[0, 0].legend(loc="lower left")
     if len(seeds) > 1:
-        from matplotlib.lines import Line2D
-
-        handles = [
-            Line2D([], [], color="grey", ls="", marker=SEED_MARKERS[k % 5], ms=3, label=f"seed {s}")
-            for k, s in enumerate(seeds)
-        ]
-        handles.append(Line2D([], [], color="grey", lw=1.5, label="collapsed: mean (band: range)"))
-        handles.append(
-            Line2D([], [], color="grey", lw=0.9, ls=":", label="intact (uncracked): mean")
-        )
-        axes[0, -1].legend(handles=handles, loc="lower left")
+        _seed_legend(axes[0, -1], seeds)
     fig.suptitle(
         f"F3 void collapse against depth ({n_bins} bins of L/{n_bins})\n{runs.scene()}", fontsize=9
     )
     path = _save(fig, out, "F3_void_collapse", plt)
+    claims = _claims(numbers, vel, por)
+    caption = (
+        "Share of the voids at each depth (8 bins) that collapsed (area below half), by "
+        "porosity; markers: seeds, line: their mean, band: their range; dotted: the share "
+        "still intact (no broken bond on the rim); a panel per impact velocity."
+    )
+    return Drawn("F3", str(path), caption, claims, numbers)
+
+
+def _seed_legend(ax, seeds) -> None:
+    """The seeds' markers and what the lines mean, as one legend."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], color="grey", ls="", marker=seed_marker(k), ms=3, label=f"seed {s}")
+        for k, s in enumerate(seeds)
+    ]
+    handles.append(Line2D([], [], color="grey", lw=1.5, label="collapsed: mean (band: range)"))
+    handles.append(Line2D([], [], color="grey", lw=0.9, ls=":", label="intact (uncracked): mean"))
+    ax.legend(handles=handles, loc="lower left")
+
+
+def _claims(numbers: dict, vel: list, por: list) -> list:
+    """The seed means of the collapsed shares (written into ``numbers``), and the claim at
+    600 m/s (or the fastest impact): near the face collapsed, many in the far half not."""
     for n in numbers.values():
         near, _ = _mean_sd(n["near_quarter_collapsed"])
         far, _ = _mean_sd(n["far_half_collapsed"])
         n["near_mean"], n["far_mean"] = near, far
     v_paper = 600.0 if 600.0 in vel else vel[-1]
+    claims = []
     for p in por:
         n = numbers.get(f"v{v_paper:g}_p{p:g}")
         if not n:
@@ -137,9 +153,4 @@ def figure_voids(runs: Runs, out: Path, plt, velocities: Sequence[float] | None 
                 f"(mean of {len(n['near_quarter_collapsed'])} seeds)",
             )
         )
-    caption = (
-        "Share of the voids at each depth (8 bins) that collapsed (area below half), by "
-        "porosity; markers: seeds, line: their mean, band: their range; dotted: the share "
-        "still intact (no broken bond on the rim); a panel per impact velocity."
-    )
-    return Drawn("F3", str(path), caption, claims, numbers)
+    return claims

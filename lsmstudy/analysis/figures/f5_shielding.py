@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 
 from lsmstudy.analysis.figures.runs import (
-    SEED_MARKERS,
     Claim,
     Drawn,
     Runs,
     _mean_sd,
     _pct,
     _save,
+    seed_marker,
 )
 from lsmstudy.analysis.plotting import colours as colour_scale
 
@@ -45,7 +45,7 @@ def figure_shielding(runs: Runs, out: Path, plt):
                     np.nan_to_num(vals[k], nan=-0.04),
                     color=colours[j],
                     ls="",
-                    marker=SEED_MARKERS[s_i % 5],
+                    marker=seed_marker(s_i),
                     ms=3.5,
                     mfc="none" if sev[k] == 0 else None,
                 )

@@ -13,13 +13,13 @@ from lsmstudy.analysis.figures.measures import (
     shear_failure_stress,
 )
 from lsmstudy.analysis.figures.runs import (
-    SEED_MARKERS,
     Claim,
     Drawn,
     Runs,
     _mean_sd,
     _pct,
     _save,
+    seed_marker,
 )
 from lsmstudy.analysis.plotting import colours as colour_scale
 
@@ -55,7 +55,7 @@ def measure_hel(runs: Runs) -> dict:
                     }
                 )
                 if np.isfinite(pre["hel"]):
-                    marker = SEED_MARKERS[seeds.index(k["seed"]) % 5]
+                    marker = seed_marker(seeds.index(k["seed"]))
                     pts.append((float(d.measured_porosity), pre["hel"], marker, pre["two_wave"]))
             stress[p][v] = vals
             xs.append(p)

@@ -23,7 +23,14 @@ DOC_FIGURES = REPO / "docs" / "figures"
 QUICK_FIGURES = REPO / "results" / "paper-quick" / "figures"
 DPI = 130
 SEED_STYLES = ("-", "--", ":", "-.")
-SEED_MARKERS = ("o", "s", "^", "D", "v")
+#: a seed's marker: twelve shapes, so that a figure's eight seeds never share one (five did:
+#: seeds 1 and 6 were both circles)
+SEED_MARKERS = ("o", "s", "^", "D", "v", "<", ">", "p", "P", "X", "*", "h")
+
+
+def seed_marker(k: int) -> str:
+    """The marker of the k-th seed of a figure."""
+    return SEED_MARKERS[k % len(SEED_MARKERS)]
 
 
 # -- the data -------------------------------------------------------------------------------
