@@ -1,26 +1,22 @@
 """The time loop: one case from its initial state to its outputs (MODEL.md sections 7 and 8).
 
-``Simulation`` holds the state (the bundles of ``kernels.state``, allocated by ``run.state``)
-and runs the compiled loop
-(``kernels.integrate.advance``) between output samples; the samples are taken by
-``recorder.Recorder`` and the end state is read by ``diagnostics.end_state``.
+``Simulation`` holds the state (the bundles of ``kernels.state``, allocated by ``run.state``),
+steps the compiled loop (``kernels.integrate.advance``) and reads the state out; its run
+(``run.loop``) steps it between output samples, taken by ``recorder.Recorder``, and the end
+state is read by ``diagnostics.end_state``.
 """
 
 from __future__ import annotations
 
-import math
-import time as _time
 from collections.abc import Callable
 from typing import Any
 
-import numba
 import numpy as np
 
 from lsmstudy.kernels.jit import LITERAL, call_literal  # LITERAL: also for callers of run
 from lsmstudy.kernels.state import (
     ACC_CONTACT,
     GUARD_ERROR,
-    GUARD_MAX,
     GUARD_STOP,
     GUARD_TOLERANCE,
     N_GUARD,
@@ -33,15 +29,9 @@ from lsmstudy.kernels.state import (
     booked_values,
 )
 from lsmstudy.model.scene import Scene
-from lsmstudy.run.settling import damage_rate, settled
+from lsmstudy.run.loop import GUARD_EVERY  # noqa: F401 (here too, for callers of run)
 from lsmstudy.run.state import allocate
-from lsmstudy.run.threads import Governor, compile_time, numba_threads
 from lsmstudy.run.validity import check_validity
-
-# steps between the energy checks inside the compiled loop. An energy pass costs about three
-# steps (every bond's exact geometry): every 256 steps it costs about 1 % of a run
-# (benchmarks/kernel.py); the samples (every output interval) are checked as well
-GUARD_EVERY = 256
 
 
 def _kernels():
@@ -270,149 +260,10 @@ class Simulation:
         compiled_samples: bool | None = None,
     ) -> dict[str, Any]:
         """Run to the scene's end (its end time, or until its end state settles); returns the
-        arrays for the dataset.
+        arrays for the dataset (``run.loop.run_loop``, which says how)."""
+        from lsmstudy.run.loop import run_loop
 
-        Outputs are sampled every output interval and at the end; with the auto interval and an
-        auto end (``Scene.sparse_settling``), every output interval to the end of the
-        free-surface record (and at it), then only at the end-state checks. The end-state
-        diagnostics are assessed every quarter of the settling window; the end state has
-        settled when it is the same (``EndState.same_as``) as one window before. An auto end
-        stops at the first such check after the free-surface record is complete, or at the cap.
-
-        ``compiled_samples``: take the samples inside the compiled loop (``Recorder.advance``;
-        the same numbers); None: where the scene is small (``recorder.COMPILED_UP_TO``).
-        """
-        from lsmstudy.run.diagnostics import VoidRims, assess, end_state, pullback, spall_plane
-        from lsmstudy.run.failure import failure_modes
-        from lsmstudy.run.recorder import Recorder
-        from lsmstudy.run.snapshots import Snapshots
-
-        sc = self.scene
-        t_start = _time.perf_counter()
-        tolerance = sc.energy_tolerance if energy_tolerance is None else energy_tolerance
-        self.guard[GUARD_TOLERANCE] = tolerance
-        recorder = Recorder(self)
-        compiled = recorder.compiled if compiled_samples is None else compiled_samples
-        dt = sc.dt
-        per_sample = max(1, round(sc.output_interval / dt))
-        n_min = math.ceil(sc.end_time / dt - 1e-9)
-        n_max = math.ceil(sc.max_end_time / dt - 1e-9) if sc.auto_end else n_min
-        per_check = max(1, round(sc.settle_window / 4 / dt))
-        window = 4 * per_check
-        # the auto interval with an auto end: once the free-surface record is complete, the
-        # run only settles, and a sample at each end-state check shows it (issue 22)
-        sparse = sc.sparse_settling and sc.auto_end
-        micro = sc.microstructure
-        has_voids = micro is not None and micro.voids is not None and micro.voids.n_voids > 0
-        rims = VoidRims(self) if has_voids else None
-        snapshots = Snapshots(sc)  # outputs.snapshots: the loop also stops on their steps
-        checks: list[tuple[int, Any]] = []
-        loop_time = 0.0
-        end_reason = "end_time"
-        with numba_threads(self.threads):
-            governor = Governor(numba.get_num_threads())
-            self.recompute_forces()
-            self._sample(recorder, tolerance)  # sets the guard's initial total and scale
-            self.guard_every = GUARD_EVERY
-            checks.append((0, assess(self, rims)))
-            while self.step < n_max:
-                target = min(
-                    (self.step // per_check + 1) * per_check,
-                    n_max,
-                    snapshots.next_step(self.step) or n_max,
-                )
-                if sparse and self.step < n_min < target:
-                    target = n_min  # the record's end: its last sample
-                target = governor.plan(self.step, target)
-                if governor.active:
-                    numba.set_num_threads(governor.count())
-                # after the record of a sparse run: samples at the checks only
-                stride = per_check if sparse and self.step >= n_min else per_sample
-                step0 = self.step
-                t0 = _time.perf_counter()
-                if compiled:  # the samples up to target (and at it) taken on the way
-                    # (the record's end sampled as a last step is: with its measured pass)
-                    at_end = sparse and target == n_min
-                    recorder.advance(self, target, stride, n_min if at_end else n_max, tolerance)
-                else:
-                    target = min(target, (self.step // stride + 1) * stride)
-                    ends = target % stride == 0 or target == n_max
-                    self.advance(target - self.step, ends or (sparse and target == n_min))
-                seconds = _time.perf_counter() - t0
-                loop_time += seconds
-                governor.record(step0, self.step, seconds)
-                last = self.step == n_max
-                if snapshots.due(self.step):
-                    snapshots.take(self)
-                sampled = self.step % stride == 0 or last or (sparse and self.step == n_min)
-                if sampled and not compiled:
-                    self._sample(recorder, tolerance)
-                if self.step % per_check == 0 or last:
-                    checks.append((self.step, assess(self, rims)))
-                    if (
-                        sc.auto_end
-                        and self.step >= n_min
-                        and settled(checks, window, sc.settle_tolerance)
-                    ):
-                        end_reason = "settled"
-                        if not sampled:
-                            self._sample(recorder, tolerance)
-                        break
-                    del checks[: max(0, len(checks) - 8)]
-                if progress is not None:
-                    progress(self.step / n_max)
-            else:
-                end_reason = "max_end_time" if sc.auto_end else "end_time"
-        final = checks[-1][1]
-        is_settled = settled(checks, window, sc.settle_tolerance)
-        rate = damage_rate(checks, window, dt)
-        data, coords = recorder.arrays()
-        end_state(self, final, data, coords)
-        failure_modes(self, final, data, coords)
-        snap_data, snap_coords = snapshots.arrays()
-        data.update(snap_data)
-        coords.update(snap_coords)
-        du, sigma, spall_note = pullback(
-            coords["time"],
-            data["free_surface_velocity"],
-            sc.material.density * sc.springs.c_l,
-            2 * sc.flyer_length / sc.flyer_springs.c_l,
-            spall_plane(final),
-            n_min * dt if sparse else math.inf,
-        )
-        wall = _time.perf_counter() - t_start
-        n_present = int(np.count_nonzero(sc.present))
-        data.update(
-            {
-                "wall_time": wall,
-                "loop_time": loop_time,
-                "compile_time": compile_time(),
-                "n_particles": n_present,
-                "n_bonds": self.n_bonds0,
-                "n_steps": self.step,
-                "particle_steps_per_second": n_present * self.step / max(loop_time, 1e-12),
-                "time_step": dt,
-                "max_time_step_factor": sc.max_time_step_factor,
-                "sample_length": sc.length,
-                "flyer_thickness": sc.flyer_length,
-                "longitudinal_wave_speed": sc.springs.c_l,
-                "shear_wave_speed": sc.springs.c_s,
-                "n_contact_rebuilds": self.n_rebuilds,
-                "pullback_velocity": du,
-                "spall_strength": sigma,
-                # the samples' and the checks inside the loop's
-                "max_energy_error": max(float(np.max(data["energy_error"])), self.guard[GUARD_MAX]),
-                "settled": np.int8(is_settled),
-                "final_damage_rate": rate,
-            }
-        )
-        notes = {
-            "end_reason": end_reason,
-            "spall": spall_note,
-            "end_time": self.time,
-            "threads": governor.mean_threads(),
-        }
-        return {"data": data, "coords": coords, "notes": notes}
+        return run_loop(self, progress, energy_tolerance, compiled_samples)
 
     def _sample(self, recorder, tolerance: float) -> None:
         err = recorder.sample(self)
