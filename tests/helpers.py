@@ -12,7 +12,7 @@ from lsmstudy.kernels.jit import call_literal
 from lsmstudy.kernels.state import N_ACC, Books, Constants, Particles, Slots
 from lsmstudy.model.case import resolve_case
 from lsmstudy.model.materials import PRESETS, springs
-from lsmstudy.model.scene import assemble_scene
+from lsmstudy.model.scene import Setup, assemble_scene
 from lsmstudy.run.simulation import LITERAL, Simulation
 
 ALUMINA = PRESETS["alumina"]
@@ -175,11 +175,7 @@ def custom_simulation(
     spr = springs(mat, lat.d)
     n = lat.n_particles
     state = lat.bond_exists.astype(np.uint8) if bond_state is None else bond_state
-    scene = assemble_scene(
-        rc,
-        state,
-        mat,
-        spr,
+    setup = Setup(
         lat,
         np.asarray(velocity, float),
         np.full(n, 1.0 / spr.mass) if inv_mass is None else np.asarray(inv_mass, float),
@@ -189,8 +185,8 @@ def custom_simulation(
         lat.n_rows,
         float(lat.x.max() - lat.x.min()),
         0.0,
-        **overrides,
     )
+    scene = assemble_scene(rc, state, mat, spr, setup, **overrides)
     return Simulation(scene)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -418,21 +419,16 @@ def build_scene(case: dict) -> Scene:
         # no bond reaches into a void
         present = micro.present
         bond_state[~(present[lat.bond_i] & present[lat.bond_j])] = 0
+    setup = Setup(
+        lat, v0, inv_mass, is_target, rear_idx, piston_idx, n_rows, (n_rows - 1) * h,
+        n_flyer * h, micro.present,
+    )  # fmt: skip
     scene = assemble_scene(
         case,
         bond_state,
         mat,
         spr,
-        lat,
-        v0,
-        inv_mass,
-        is_target,
-        rear_idx,
-        piston_idx,
-        n_rows,
-        (n_rows - 1) * h,
-        n_flyer * h,
-        present=micro.present,
+        setup,
         bond_factor=micro.bond_factor,
         microstructure=micro,
         flyer=flyer,
@@ -480,21 +476,29 @@ def tension_weight(fracture: dict, mat: Material) -> float:
     return mat.shear_energy / mat.tensile_energy
 
 
+class Setup(NamedTuple):
+    """A built sample before its scene: the lattice, each particle's initial velocity [n, 2],
+    inverse mass, target flag and presence, the rear's and the piston's particles, the target's
+    rows, its length and the flyer's (m)."""
+
+    lattice: Lattice
+    velocity: np.ndarray
+    inv_mass: np.ndarray
+    is_target: np.ndarray
+    rear_idx: np.ndarray
+    piston_idx: np.ndarray
+    n_rows: int
+    length: float
+    flyer_length: float
+    present: np.ndarray | None = None
+
+
 def assemble_scene(
     case: dict,
     bond_state: np.ndarray,
     mat: Material,
     spr: Springs,
-    lat: Lattice,
-    v0: np.ndarray,
-    inv_mass: np.ndarray,
-    is_target: np.ndarray,
-    rear_idx: np.ndarray,
-    piston_idx: np.ndarray,
-    n_rows: int,
-    length: float,
-    flyer_length: float,
-    present: np.ndarray | None = None,
+    setup: Setup,
     bond_factor: np.ndarray | None = None,
     microstructure: Microstructure | None = None,
     flyer: Flyer | None = None,
@@ -507,6 +511,9 @@ def assemble_scene(
     particles, a pulse in a strip). ``overrides`` replace resolved fields by name (``dt=...``,
     ``friction_velocity=...``): the way a test bypasses a guard on purpose.
     """
+    lat, v0, inv_mass, is_target, rear_idx, piston_idx, n_rows, length, flyer_length, present = (
+        setup
+    )
     n = lat.n_particles
     d = spr.d
     s, drv, num = case["sample"], case["drive"], case["numerics"]

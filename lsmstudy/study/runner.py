@@ -396,6 +396,71 @@ def _case_dataset(study, payload):
     return make_dataset(payload["data"], payload["coords"], payload["case"], attrs)
 
 
+def _compile_first(todo, echo) -> None:
+    """On a local cluster, compile the variants (rotation, damping) these cases run once here,
+    into the cache, so that the workers only load them (nothing where the cache is off: a
+    compile here would serve no worker)."""
+    from lsmstudy.kernels.cache import enabled as cache_enabled
+    from lsmstudy.kernels.warm import is_warm
+    from lsmstudy.run.simulate import variant, warm_up
+
+    if not cache_enabled():
+        echo(
+            "LSMSTUDY_NUMBA_CACHE=0: every worker process compiles the numba kernels itself "
+            "before its first case (leave the cache on for studies)"
+        )
+        return
+    needed = sorted({variant(c.case) for c in todo})
+    if not is_warm(needed):
+        echo(
+            "compiling the numba kernels into the cache (once per lsmstudy version, machine "
+            f"and variant; the workers then load them): {_variant_names(needed)}"
+        )
+        echo(f"compiled in {warm_up(needed):.0f} s")
+
+
+def _submit(client, groups, per_case: int, task=None) -> dict:
+    """{future: its cases}: a case alone as one task, several small ones as a batch task."""
+    futures = {}
+    for batch in groups:
+        if len(batch) == 1:
+            c = batch[0]
+            fut = client.submit(
+                task or run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
+            )
+        else:
+            fut = client.submit(
+                run_batch_task,
+                [(c.case, c.id) for c in batch],
+                per_case,
+                task,
+                key=f"cases-{batch[0].id}-{len(batch)}",
+                pure=False,
+            )
+        futures[fut] = batch
+    return futures
+
+
+def _file(study, c, kind: str, payload, timings: dict) -> bool:
+    """Write one case's result as it came back: its case file (True), or its failure record
+    (False)."""
+    from lsmstudy.run.dataset import write_netcdf
+    from lsmstudy.study.combine import reduced
+
+    if kind != "ok":
+        payload["swept"] = c.swept
+        atomic_text(study.failed_file(c.id), json.dumps(payload, indent=1))
+        return False
+    t_w = time.perf_counter()
+    ds = _case_dataset(study, payload)
+    write_netcdf(ds, study.case_file(c.id))
+    timings["write"] += time.perf_counter() - t_w
+    timings["case_wall"].append(float(ds["wall_time"]))
+    timings["datasets"][c.id] = reduced(ds)
+    study.failed_file(c.id).unlink(missing_ok=True)
+    return True
+
+
 def _run_cases(
     study,
     todo,
@@ -415,29 +480,11 @@ def _run_cases(
     """
     from distributed import as_completed
 
-    from lsmstudy.kernels.cache import enabled as cache_enabled
-    from lsmstudy.kernels.warm import is_warm
-    from lsmstudy.run.dataset import write_netcdf
-    from lsmstudy.run.simulate import variant, warm_up
-    from lsmstudy.study.combine import reduced
-
     t0 = time.perf_counter()
     done, failed = [], []
     timings = {"write": 0.0, "case_wall": [], "datasets": {}}
-    if not scheduler and not cache_enabled():
-        # no cache: a compile here would serve no worker, so there is none
-        echo(
-            "LSMSTUDY_NUMBA_CACHE=0: every worker process compiles the numba kernels itself "
-            "before its first case (leave the cache on for studies)"
-        )
-    elif not scheduler and not is_warm(needed := sorted({variant(c.case) for c in todo})):
-        # compile the kernels once here, so that the workers only load them from the cache;
-        # only the variants (rotation, damping) these cases run
-        echo(
-            "compiling the numba kernels into the cache (once per lsmstudy version, machine "
-            f"and variant; the workers then load them): {_variant_names(needed)}"
-        )
-        echo(f"compiled in {warm_up(needed):.0f} s")
+    if not scheduler:
+        _compile_first(todo, echo)
     client, cluster, per_case = _cluster(
         len(todo), workers, scheduler, threads, echo, connect_timeout
     )
@@ -450,22 +497,7 @@ def _run_cases(
     interrupted = False
     try:
         n_workers = max(1, len(client.scheduler_info(n_workers=-1)["workers"]))
-        for batch in batches(todo, costs, n_workers):
-            if len(batch) == 1:
-                c = batch[0]
-                fut = client.submit(
-                    task or run_case_task, c.case, c.id, per_case, key=f"case-{c.id}", pure=False
-                )
-            else:
-                fut = client.submit(
-                    run_batch_task,
-                    [(c.case, c.id) for c in batch],
-                    per_case,
-                    task,
-                    key=f"cases-{batch[0].id}-{len(batch)}",
-                    pure=False,
-                )
-            futures[fut] = batch
+        futures = _submit(client, batches(todo, costs, n_workers), per_case, task)
         pending = set(futures)
         timings["tasks"] = len(futures)
 
@@ -493,21 +525,11 @@ def _run_cases(
                 except Exception as exc:  # the worker died, or the task could not run
                     results = [("failed", failure_record(c.id, exc, "error")) for c in batch]
                 for c, (kind, payload) in zip(batch, results, strict=True):
-                    if kind == "ok":
-                        t_w = time.perf_counter()
-                        ds = _case_dataset(study, payload)
-                        write_netcdf(ds, study.case_file(c.id))
-                        timings["write"] += time.perf_counter() - t_w
-                        timings["case_wall"].append(float(ds["wall_time"]))
-                        timings["datasets"][c.id] = reduced(ds)
-                        study.failed_file(c.id).unlink(missing_ok=True)
+                    if _file(study, c, kind, payload, timings):
                         done.append(c.id)
                     else:
-                        payload["swept"] = c.swept
-                        atomic_text(study.failed_file(c.id), json.dumps(payload, indent=1))
                         failed.append(c.id)
-                        if fail_fast:
-                            stop = True
+                        stop = stop or fail_fast
                 fut.release()
             progress.show(len(done), len(failed), running())
             last_draw = time.perf_counter()
