@@ -52,9 +52,11 @@ def test_a_folder_that_crashes_a_fresh_process_is_set_aside_and_compiled_again(
             marker.touch()
         return crash_until(marker)(variants)
 
+    (folder / ".warm-r1d0").touch()  # a variant compiled before: checked with the new ones
     said = []
     ok = cache_check.check_new_folder([(True, True), (False, False)], said.append, command)
-    assert ok and len(calls) == 3 and calls[0] == [(True, True), (False, False)]
+    assert ok and len(calls) == 3
+    assert calls[0] == [(False, False), (True, False), (True, True)]
     aside = [p for p in folder.parent.iterdir() if ".poisoned-" in p.name]
     assert len(aside) == 1 and (aside[0] / "k.nbc").read_text() == "poisoned"
     assert folder.is_dir() and not (folder / "k.nbc").exists()

@@ -188,11 +188,16 @@ def test_wrong_truncated_and_non_file_case_entries_are_never_served(owned, tmp_p
     for x in study.cases:
         with open_dataset(study.case_file(x.id)) as ds:
             assert ds.attrs["case_id"] == x.id
-    # the two set-aside files are listed (the folder is the user's to remove)
-    assert "2 files belong to no case" in lsm("status", path).stdout
-    pr = lsm("prune", path, "--yes")
-    assert pr.returncode == 0 and pr.stdout.count("deleted") == 2  # the folder is left
+    # the three set-aside entries are listed, the folder too, and prune deletes them (issue 36:
+    # it did not see a folder or a link set aside as .corrupt); the cases' own files stay
     assert d.with_name(d.name + ".corrupt").is_dir()
+    assert "3 files belong to no case" in lsm("status", path).stdout
+    pr = lsm("prune", path, "--yes")
+    assert pr.returncode == 0 and pr.stdout.count("deleted") == 3, pr.stdout
+    assert not d.with_name(d.name + ".corrupt").exists()
+    assert sorted(p.name for p in study.cases_dir.iterdir()) == sorted(
+        f"{x.id}.nc" for x in study.cases
+    )
 
 
 @pytest.mark.slow

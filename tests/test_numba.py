@@ -254,3 +254,68 @@ def test_a_compile_waits_while_another_process_holds_the_cache_folder():
     t0 = time.monotonic()
     assert numba.njit(lambda v: v * 2)(21) == 42
     assert time.monotonic() - t0 < 2.0  # the lock was given back: no wait, no self-deadlock
+
+
+# Two closures of one qualified name (the bond passes of bonds._bond_pass, one per flag), each
+# called by a cached kernel compiled in a process of its own, then both loaded in a third.
+COLLIDING = textwrap.dedent(
+    """
+    import os
+    if os.environ.get("UNIQUE") == "1":
+        import lsmstudy.kernels.jit  # noqa: F401 (installs the per-process symbol names)
+    import numba as nb
+
+
+    def _make(flag):
+        @nb.njit(parallel=True)
+        def inner(x):
+            for i in nb.prange(x.shape[0]):
+                x[i] = x[i] + 1.0 if flag else x[i] - 1.0
+
+        return inner
+
+
+    up, down = _make(True), _make(False)
+
+
+    @nb.njit(cache=True)
+    def a(x):
+        up(x)
+        return x.sum()
+
+
+    @nb.njit(cache=True)
+    def b(x):
+        down(x)
+        return x.sum()
+    """
+)
+
+
+def _colliding(tmp_path, unique: str) -> list[str]:
+    """Compile a in one process, b in another (into one cache), then load and call both."""
+    (tmp_path / "colliding.py").write_text(COLLIDING)
+    env = {**os.environ, "UNIQUE": unique, "NUMBA_CACHE_DIR": str(tmp_path / f"cache{unique}")}
+    env.pop("NUMBA_DISABLE_JIT", None)
+    env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), str(ROOT)])
+    out = []
+    for call in ("a(z)", "b(z)", "(a(z), b(w))"):
+        code = (
+            "import numpy as np; from colliding import a, b; z, w = np.zeros(100), np.zeros(100); "
+            f"print({call})"
+        )
+        res = subprocess.run(
+            [sys.executable, "-c", code], env=env, cwd=tmp_path, capture_output=True, text=True
+        )
+        assert res.returncode == 0, res.stderr[-2000:]
+        out.append(res.stdout.strip())
+    return out
+
+
+def test_two_processes_name_their_closures_apart_so_a_third_loads_both_right(tmp_path):
+    """numba numbers a compiled function's symbol from a counter that starts at 1 in every
+    process: two closures of one name compiled in two processes got one symbol, and a third
+    process that loaded both kernels from the cache ran one closure for both (seen with
+    numba 0.68: b gave +100 for -100; with every variant of the bond pass, an abort). With the
+    counter started at random in each process (kernels.jit), each kernel runs its own."""
+    assert _colliding(tmp_path, "1") == ["100.0", "-100.0", "(100.0, -100.0)"]

@@ -160,6 +160,36 @@ def _install_compile_lock() -> bool:
 
 LOCKED = CACHE and _install_compile_lock()
 
+
+def _install_unique_symbols() -> bool:
+    """Give this process's compiled functions symbol names no other process gives.
+
+    Numba names a compiled function by its qualified name and a number from a counter that
+    starts at 1 in every process (``numba.core.bytecode.FunctionIdentity._unique_ids``), and
+    links a cached library's functions by those names. Two different functions with one
+    qualified name (here: the bond pass of each damping, made by ``bonds.bond_pass_for`` for
+    its literal flag) compiled in two processes in the same order get the same name; a third
+    process that loads both from the cache keeps one body under that name for both callers.
+    Found 2026-12-25: a cache folder whose no-rotation variants were compiled by two processes
+    aborted ("free(): invalid next size") any process that loaded the two together, while each
+    alone ran; the compile lock cannot prevent it, since the processes compiled at different
+    times. So each process's counter starts at a random multiple of 2^20 below 2^62: names of
+    two processes meet only if their starts fall within a million compiles of each other."""
+    import itertools
+    import secrets
+
+    try:
+        from numba.core.bytecode import FunctionIdentity
+    except ImportError:  # a numba without it: its own numbering
+        return False
+    if not isinstance(getattr(FunctionIdentity, "_unique_ids", None), itertools.count):
+        return False
+    FunctionIdentity._unique_ids = itertools.count((secrets.randbits(42) << 20) + 1)
+    return True
+
+
+UNIQUE_SYMBOLS = CACHE and _install_unique_symbols()
+
 JIT = {
     "nogil": True,
     "fastmath": {"contract"},

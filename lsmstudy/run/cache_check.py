@@ -1,14 +1,16 @@
 """A kernel cache folder that a warm-up has just filled is checked before it is trusted.
 
-Numba's on-disk cache can be left so that every later load of a kernel crashes (a segfault, a
-corrupted heap: two such folders were found here, see ``kernels.jit._install_compile_lock``),
-and a process that compiled the kernels itself never loads them, so it cannot tell. So after a
-warm-up that compiled a variant into a folder (its warm marker was absent), a fresh process
-loads every kernel of it from the folder and runs its tiny case (``warm_up`` again, which then
-only loads): a folder whose check fails is set aside as ``<folder>.poisoned-<time>`` with a
-message, the kernels are compiled again into a new folder by another process, and that one is
-checked in turn. ``LSMSTUDY_CACHE_CHECK=0`` turns the check off (the checking process itself
-runs with it off).
+Numba's on-disk cache can be left so that a later load of its kernels crashes (a segfault, a
+corrupted heap: three such folders were found here, see ``kernels.jit``), and a process that
+compiled the kernels itself never loads them, so it cannot tell. So after a warm-up that
+compiled a variant into a folder (its warm marker was absent), a fresh process loads every
+kernel of every variant the folder holds, together, and runs their tiny cases (``warm_up``
+again, which then only loads). A folder whose check fails is set aside as
+``<folder>.poisoned-<time>`` with a message; the kernels are compiled again into a new folder
+by another process, and that one is checked in turn. ``LSMSTUDY_CACHE_CHECK=0`` turns the
+check off (the checking process runs with it off). The check catches a crash, not a wrong
+number: the symbol names that made two variants' kernels meet are now unique to their process
+(``kernels.jit._install_unique_symbols``), which is the fix; this is the second line.
 """
 
 from __future__ import annotations
@@ -70,6 +72,14 @@ def set_aside(folder: Path) -> Path:
     return target
 
 
+def warm_variants() -> list[tuple[bool, bool]]:
+    """The (rotation, damping) variants whose warm marker the cache folder holds."""
+    from lsmstudy.kernels.warm import is_warm
+
+    pairs = [(r, d) for r in (True, False) for d in (True, False)]
+    return [v for v in pairs if is_warm((v,))]
+
+
 def check_new_folder(
     variants: Sequence[tuple[bool, bool]],
     echo: Callable[[str], None] | None = None,
@@ -84,6 +94,9 @@ def check_new_folder(
 
     echo = echo or (lambda line: print(line, file=sys.stderr, flush=True))
     folder = cache_dir()
+    # with every variant the folder holds, in one process: two variants compiled by two
+    # processes could each load alone and crash together (kernels.jit._install_unique_symbols)
+    variants = sorted({*map(tuple, variants), *warm_variants()})
     ok, why = _run(command(variants))
     if ok:
         return True
