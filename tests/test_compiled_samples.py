@@ -122,12 +122,18 @@ def failure(case, monkeypatch, compiled: bool) -> ModelValidityError:
     ],
 )
 def test_compiled_samples_fail_a_case_as_the_python_samples_do(edit, status, step, monkeypatch):
+    from lsmstudy.model import clock
+
     case = {**TINY, **edit, "outputs": {**TINY["outputs"], **edit.get("outputs", {})}}
-    fast = failure(case, monkeypatch, True)
-    slow = failure(case, monkeypatch, False)
+    with pytest.MonkeyPatch.context() as bound:
+        # the 25 km/s flyer is refused before it runs (clock.MAX_IMPACT_STRAIN): bypassed on
+        # purpose, to reach the run's own interpenetration guard
+        bound.setattr(clock, "MAX_IMPACT_STRAIN", float("inf"))
+        fast = failure(case, monkeypatch, True)
+        slow = failure(case, monkeypatch, False)
+        scene = build_scene(resolve_case(case))
     assert (fast.status, fast.time, str(fast)) == (slow.status, slow.time, str(slow))
     assert fast.status == status
-    scene = build_scene(resolve_case(case))
     if step == "first sample":
         step = round(scene.output_interval / scene.dt)
     if step is not None:

@@ -185,3 +185,55 @@ def test_the_installed_script_refuses_the_same_way(tmp_path):
     assert res.returncode == 2 and "study.name" in res.stderr, res.stderr
     assert "Traceback" not in res.stderr
     assert tree(tmp_path) == ["s.toml"]
+
+
+@pytest.mark.parametrize(
+    "drive, ok",
+    [
+        ('kind = "flyer"\nthickness = 50e-6\nvelocity = 1e5', False),  # 9 c_L: ran "ok" before
+        ('kind = "flyer"\nthickness = 50e-6\nvelocity = 11000.0', False),  # strain 0.53
+        ('kind = "flyer"\nthickness = 50e-6\nvelocity = 10000.0', True),  # strain 0.48
+        ('kind = "piston"\nvelocity = 5400.0', False),  # a piston: u_p = v, strain 0.52
+        ('kind = "piston"\nvelocity = 5000.0', True),
+    ],
+)
+def test_an_impact_the_lattice_cannot_carry_is_refused_before_it_runs(tmp_path, drive, ok):
+    """The impact's elastic strain u_p / c_L (c_L 10,407 m/s, the default alumina's lattice) at 0.5
+    or more: refused by plan (and so by run), naming the key and the largest velocity."""
+    path = tmp_path / "s.toml"
+    path.write_text(SCENE.replace(SCENE[SCENE.index("[drive]") : SCENE.index("[outputs]")],
+                                  f"[drive]\n{drive}\n"))  # fmt: skip
+    res = invoke("plan", path)
+    if ok:
+        assert res.exit_code == 0, res.output
+    else:
+        assert res.exit_code == 2 and "drive.velocity" in res.output, res.output
+        assert "impact strain" in res.output and "keep drive.velocity below" in res.output
+
+
+def test_the_impact_strain_of_a_flyer_of_another_material_is_the_impedance_match():
+    """u_p = v Z_f / (Z_f + Z_t): a copper flyer (its impedance a little above the alumina
+    lattice's) drives a little more than half its velocity into it; alumina on itself half."""
+    from lsmstudy.model.case import resolve_case
+    from lsmstudy.model.clock import impact_strain
+    from lsmstudy.model.flyer import build_flyer
+    from lsmstudy.model.scene import geometry
+
+    def strain(material):
+        case = {
+            "sample": {"length": 0.2e-3, "width": 40e-6, "particle_diameter": 10e-6},
+            "drive": {"kind": "flyer", "thickness": 50e-6, "velocity": 1000.0},
+        }
+        if material:
+            case["drive"]["material"] = material
+        rc = resolve_case(case)
+        mat, spr, n_rows, n_cols, n_flyer = geometry(rc)
+        flyer = build_flyer(rc, mat, n_flyer, n_cols)
+        return impact_strain(rc, spr, None if flyer is None else flyer.springs), spr, flyer
+
+    same, spr, _ = strain(None)
+    assert same == pytest.approx(500.0 / spr.c_l, rel=1e-12)
+    copper, spr, flyer = strain("copper")
+    z_f, z_t = flyer.springs.mass * flyer.springs.c_l, spr.mass * spr.c_l
+    assert z_f > z_t and copper == pytest.approx(1000.0 * z_f / (z_f + z_t) / spr.c_l)
+    assert same < copper < 1.1 * same

@@ -77,6 +77,45 @@ def time_step_limit(
     return c_max, where
 
 
+#: the largest impact strain u_p / c_L a case may ask for: at 0.5 the elastic solution itself
+#: puts a particle half a diameter into its neighbour, which the run's guard calls an
+#: interpenetration (``run.validity``); past it a particle can pass its neighbour within a
+#: step unseen (a flyer at 1e5 m/s, 9 c_L, ran "ok" with no damage)
+MAX_IMPACT_STRAIN = 0.5
+
+
+def impact_strain(case: dict, spr: Springs, flyer: Springs | None = None) -> float:
+    """The compressive strain u_p / c_L of the impact's elastic solution in the target: a
+    piston drives the face at its velocity, a flyer of the target's material at half its own,
+    one of another material at v Z_f / (Z_f + Z_t) (acoustic impedances of the two lattices,
+    which share d: mass x c_L per particle)."""
+    drv = case["drive"]
+    v = abs(float(drv["velocity"]))
+    if drv["kind"] == "piston":
+        u_p = v
+    elif flyer is None:
+        u_p = 0.5 * v
+    else:
+        z_f, z_t = flyer.mass * flyer.c_l, spr.mass * spr.c_l
+        u_p = v * z_f / (z_f + z_t)
+    return u_p / spr.c_l
+
+
+def check_impact(case: dict, spr: Springs, flyer: Springs | None = None) -> None:
+    """Refuse an impact the lattice cannot carry (:data:`MAX_IMPACT_STRAIN`), before it runs."""
+    strain = impact_strain(case, spr, flyer)
+    if strain >= MAX_IMPACT_STRAIN:
+        v = float(case["drive"]["velocity"])
+        raise CaseError(
+            "drive.velocity",
+            f"{v:g} m/s asks the lattice for an impact strain u_p / c_L of {strain:.2f} (c_L "
+            f"{spr.c_l:.0f} m/s); at {MAX_IMPACT_STRAIN:g} or more a particle overlaps its "
+            "neighbour by half a diameter in the elastic solution already, beyond what the "
+            f"lattice can represent: keep drive.velocity below {v * MAX_IMPACT_STRAIN / strain:.0f}"
+            " m/s (docs/model.md, 'What the lattice can carry')",
+        )
+
+
 def clock(
     case: dict,
     spr: Springs,
@@ -96,6 +135,7 @@ def clock(
     a flyer of another material, whose lattice and contact with the target bound dt too.
     """
     num = case["numerics"]
+    check_impact(case, spr, flyer)
     c_max, where = time_step_limit(spr, rotation, num["damping_ratio"], flyer)
     c = num["time_step_factor"]
     if c > c_max:
