@@ -356,3 +356,29 @@ print(json.dumps({{"n": n, "bad": bad}}))
     found = json.loads(out.stdout.strip().splitlines()[-1])
     assert found["n"] > 400
     assert found["bad"] == [], "\n".join(map(str, found["bad"]))
+
+
+@pytest.mark.slow
+def test_a_damaged_study_nc_or_case_file_is_said_as_a_read(owned, tmp_path):
+    """status and report on a truncated or empty study.nc raised an HDF error's traceback, and
+    report on a damaged case file said it could not write the report (issue 36)."""
+    _, path, _ = owned
+    copy = tmp_path / "copy"
+    shutil.copytree(path.parent, copy)
+    path = copy / path.name
+    study = load_study(path)
+    nc = study.output / "study.nc"
+    intact = nc.read_bytes()
+    for damage in (lambda: nc.write_bytes(intact[: len(intact) // 2]), lambda: nc.write_text("")):
+        damage()
+        st = lsm("status", path)
+        assert "Traceback" not in st.stdout + st.stderr, st.stderr
+        assert st.returncode == 0 and "cannot be read (truncated or damaged)" in st.stdout
+        refused(lsm("report", path), 6, "cannot read", "truncated or damaged", "lsmstudy run")
+    nc.write_bytes(intact)
+    victim = study.cases[0]
+    case_file = study.case_file(victim.id)
+    case_file.write_bytes(case_file.read_bytes()[:1000])
+    refused(lsm("report", path, "--case", victim.id), 6, "cannot read", case_file.name)
+    st = lsm("status", path)
+    assert "1 corrupt" in st.stdout and "no summary table while 1 case file is corrupt" in st.stdout

@@ -95,6 +95,27 @@ def _os_error(exc: OSError, what: str) -> None:
     _fail(f"{what}: {reason}{where}", 6)
 
 
+def _damaged(exc: OSError) -> str | None:
+    """The file a netCDF read failed on (netCDF4 raises OSError with a negative errno and the
+    file's name: "NetCDF: HDF error", "Unknown file format"), or None for any other OSError."""
+    name = getattr(exc, "filename", None)
+    if name and str(name).endswith(".nc") and (exc.errno or 0) < 0:
+        return str(name)
+    return None
+
+
+def _read_error(exc: OSError, what: str = "") -> None:
+    """A results file that cannot be read, said as a read (exit 6), with what to do."""
+    damaged = _damaged(exc)
+    reason = exc.strerror or str(exc)
+    _fail(
+        f"{what}cannot read {damaged}: it is truncated or damaged ({reason}); run the study "
+        "again: 'lsmstudy run' rewrites study.nc, and sets a damaged case file aside and runs "
+        "its case again",
+        6,
+    )
+
+
 def _refuse_foreign(file: Path, study, how: str = "", allow: bool = False):
     """The one refusal of a results folder another study file owns (exit 5); returns the
     folder's (state, record) where it is not refused (``allow``: run's --replace)."""

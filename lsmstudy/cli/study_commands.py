@@ -17,10 +17,12 @@ from lsmstudy.cli.common import (
     MaxCases,
     MaxCoreHours,
     MaxMemory,
+    _damaged,
     _fail,
     _flyer_notes,
     _load,
     _os_error,
+    _read_error,
     _refuse_foreign,
     _scheduler_unreachable,
     _seconds,
@@ -236,7 +238,14 @@ def status_command(
             "case of this study (an older version of the file, or a case file set aside); "
             "'lsmstudy prune' lists them, and deletes them with --yes"
         )
-    if table and counts["done"]:
+    if table and counts["done"] and counts["corrupt"]:
+        # study.nc would count the corrupt cases as finished seeds
+        typer.echo(
+            f"(no summary table while {plural(counts['corrupt'], 'case file')} "
+            f"{'is' if counts['corrupt'] == 1 else 'are'} corrupt: 'lsmstudy run' sets them "
+            "aside, recomputes them and rewrites study.nc)"
+        )
+    elif table and counts["done"]:
         _status_table(study, nc, counts["done"])
     if counts["failed"] or counts["missing"] or counts["corrupt"]:
         raise typer.Exit(1)
@@ -258,6 +267,10 @@ def _status_table(study, nc: Path, n_done: int) -> None:
         return
     except StaleResults:
         pass
+    except OSError as exc:  # a truncated or damaged study.nc: said, and read from the cases
+        if not _damaged(exc):
+            raise
+        typer.echo(f"{nc} cannot be read (truncated or damaged); 'lsmstudy run' rewrites it")
     if n_done > STATUS_READS:
         typer.echo(
             f"(no summary table: {nc} is missing or stale, and reading {n_done} case files "
@@ -278,6 +291,10 @@ def _study_nc(study: Path) -> Path:
         _fail(str(exc), 5)
     except StudyError as exc:
         _fail(str(exc))
+    except OSError as exc:
+        if _damaged(exc):
+            _read_error(exc)
+        raise
 
 
 @app.command(
@@ -313,6 +330,8 @@ def report_command(
     except ReportError as exc:
         _fail(str(exc))
     except OSError as exc:
+        if _damaged(exc):
+            _read_error(exc)
         _os_error(exc, f"cannot write the report in {output or nc.parent}")
     for f in rep.figures:
         if f.skipped:
