@@ -82,6 +82,26 @@ def test_case_command_writes_a_dataset(tmp_path):
         assert ds.attrs["case.drive.velocity"] == 20.0
         assert float(ds.free_surface_velocity.max()) > 15.0
     assert not list(out_file.parent.glob("*.part"))  # nothing half-written left behind
+    assert not list(out_file.parent.glob(".*.probe"))  # the writability check's file is gone
+    # the bar ends at 100 % (it stopped at 0.2 to 2.3 %: its fraction is of the latest end,
+    # and a run settles sooner; issue 36)
+    assert out.stderr.rstrip().endswith("100.0 %"), out.stderr[-300:]
+
+
+def test_case_command_refuses_an_unwritable_output_before_it_runs(tmp_path):
+    """-o into a path that cannot be written failed only after the whole simulation."""
+    case = tmp_path / "tiny.toml"
+    case.write_text(TINY)
+    (tmp_path / "a-file").write_text("")
+    for target in (tmp_path / "a-file" / "x.nc", tmp_path):  # under a file; a folder
+        out = run("case", str(case), "-o", str(target))
+        assert out.returncode == 6 and f"cannot write {target}" in out.stderr, out.stderr
+        assert "particles" not in out.stdout and "Traceback" not in out.stderr
+    for flag, value in (("--threads", "1000"),):
+        out = run("case", str(case), flag, value)
+        assert out.returncode == 2 and "this machine has" in out.stderr, out.stderr
+    out = run("run", str(case), "--scheduler", "")
+    assert out.returncode == 2 and "--scheduler ''" in out.stderr, out.stderr
 
 
 def test_bad_key_is_a_clear_error_and_writes_nothing(tmp_path):

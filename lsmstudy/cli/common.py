@@ -95,6 +95,19 @@ def _os_error(exc: OSError, what: str) -> None:
     _fail(f"{what}: {reason}{where}", 6)
 
 
+def _check_options(scheduler: str | None = None, threads: int = 0) -> None:
+    """Refuse a blank --scheduler (it was ignored, and a local cluster started) and more
+    --threads than this machine has cores where the cases run here (exit 2)."""
+    if scheduler is not None and not scheduler.strip():
+        _fail("--scheduler '': give tcp://HOST:PORT, or leave the option out for a local cluster")
+    cores = os.cpu_count() or 1
+    if threads > cores and not scheduler:
+        _fail(
+            f"--threads {threads}: this machine has {cores} cores, and the cases run here; give "
+            f"at most {cores} (0: the cores left per worker)"
+        )
+
+
 def _damaged(exc: OSError) -> str | None:
     """The file a netCDF read failed on (netCDF4 raises OSError with a negative errno and the
     file's name: "NetCDF: HDF error", "Unknown file format"), or None for any other OSError."""

@@ -17,6 +17,7 @@ from lsmstudy.cli.common import (
     MaxCases,
     MaxCoreHours,
     MaxMemory,
+    _check_options,
     _damaged,
     _fail,
     _flyer_notes,
@@ -119,6 +120,7 @@ def run_command(
     from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy, run_study
     from lsmstudy.study.spec import plural
 
+    _check_options(scheduler, threads)
     study, sizes = _load(study_file, limits=Limits(max_cases, max_memory, max_core_hours))
     _flyer_notes(study)
     from lsmstudy.study.cost import case_costs

@@ -16,6 +16,7 @@ from lsmstudy.cli.common import (
     EXIT_CODES,
     MAX_CORE_HOURS,
     MaxCoreHours,
+    _check_options,
     _fail,
     _hours,
     _os_error,
@@ -40,6 +41,7 @@ def case_command(
     threads: Annotated[int, typer.Option(min=0, help="numba threads (0: all cores)")] = 0,
 ) -> None:
     """Run one case (no sweep) and write its dataset."""
+    _check_options(None, threads)
     from lsmstudy.model.case import CaseError
 
     case = _read_toml(case_file)
@@ -52,6 +54,7 @@ def case_command(
 
     # like a study's, the default is beside the file, whatever the current folder
     output = output or case_file.parent / "results" / f"{case_file.stem}.nc"
+    _check_writable(output)  # before the run, not after it
     bar = _progress_printer()
     try:
         from lsmstudy.model.case import resolve_case
@@ -61,6 +64,7 @@ def case_command(
         if note:
             typer.echo(f"note: {note}", err=True)
         ds = simulate(case, threads=threads or None, progress=bar)
+        bar(1.0)  # the bar's fraction is of the latest end (max_end_time): a run settles sooner
     except CaseError as exc:
         _fail(f"{case_file}: {exc}")
     except MaterialError as exc:
@@ -83,6 +87,23 @@ def case_command(
     )
     typer.echo(f"peak free-surface velocity {float(ds.free_surface_velocity.max()):.2f} m/s")
     typer.echo(f"wrote {output}")
+
+
+def _check_writable(output: Path) -> None:
+    """Refuse (exit 6) an output file that cannot be written: a folder, a folder that cannot
+    be made or written into (a file made there and removed at once)."""
+    import tempfile
+
+    if output.is_dir():
+        _fail(f"cannot write {output}: is a folder; give the netCDF file's name", 6)
+    try:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(
+            dir=output.parent, prefix=f".{output.name}.", suffix=".probe"
+        ):
+            pass
+    except OSError as exc:
+        _os_error(exc, f"cannot write {output}")
 
 
 @app.command(
@@ -120,6 +141,7 @@ def converge_command(
     from lsmstudy.study.runner import StudyBusy
     from lsmstudy.study.spec import StudyError, plural
 
+    _check_options(None, threads)
     failed_any = False
     for path in files:
         try:
@@ -282,6 +304,7 @@ def explore_command(
     from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy
     from lsmstudy.study.spec import StudyError
 
+    _check_options(scheduler)
     try:
         plan = load(file)
     except StudyError as exc:  # ExploreError, and a file that cannot be read
