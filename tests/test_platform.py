@@ -269,3 +269,36 @@ def test_a_run_on_a_separately_started_dask_scheduler_and_worker(tmp_path):
                     p.wait(timeout=20)
                 except subprocess.TimeoutExpired:
                     os.killpg(p.pid, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_finished_cases_says_so_and_exits_130(tmp_path):
+    """Ctrl-C at a terminal (SIGINT to the command's process group: the client and its
+    workers): exit 130, the interruption said, every case file that exists whole, the lock
+    released, and a second run resumes from them (issue 23's leftover, issue 36 item 5)."""
+    path, out = write_study(tmp_path, "seed = {count = 8}\n", length=1.0e-3)
+    proc = subprocess.Popen(
+        [LSM, "run", str(path), "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    cases = out / "cases"
+    deadline = time.time() + 240
+    while time.time() < deadline and len(list(cases.glob("*.nc"))) < 2:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, stdout[-2000:], stderr[-2000:])
+    assert "interrupted: finished cases are kept; run again to resume" in stdout
+    assert "Traceback" not in stderr, stderr[-3000:]
+    kept = sorted(p.name for p in cases.glob("*.nc"))
+    assert 2 <= len(kept) < 8, "the interrupt came too late to test anything"
+    for p in cases.glob("*.nc"):
+        with open_dataset(p) as ds:
+            assert ds.sizes["time"] > 10
+    with StudyLock(out):  # released: taken at once
+        pass
+    res = lsm("run", path, "--workers", "1")
+    assert res.returncode == 0 and f"{len(kept)} of 8 cases already done" in res.stdout
