@@ -108,3 +108,35 @@ def test_lsmstudy_cache_shows_the_folder_and_its_variants_and_clears_them(tmp_pa
     res = runner.invoke(app, ["cache", "--clear"])
     assert res.exit_code == 0 and "deleted 3 folder(s)" in res.output, res.output
     assert list(folder.parent.iterdir()) == []
+
+
+def test_the_client_says_where_the_cache_is_off_and_compiles_only_what_is_not_warm(
+    tmp_path, monkeypatch
+):
+    """runner._compile_first: with the cache off, a message and no compile (a compile in the
+    client would serve no worker); with it on, the variants not yet warm, compiled once."""
+    from types import SimpleNamespace
+
+    from lsmstudy.model.case import resolve_case
+    from lsmstudy.run import simulate
+    from lsmstudy.study import runner
+
+    compiled = []
+    monkeypatch.setattr(simulate, "warm_up", lambda v: compiled.append(list(v)) or 1.0)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    todo = [SimpleNamespace(case=resolve_case({})), SimpleNamespace(case=resolve_case({}))]
+    said = []
+    monkeypatch.setenv("LSMSTUDY_NUMBA_CACHE", "0")
+    runner._compile_first(todo, said.append)
+    assert compiled == [] and len(said) == 1
+    assert said[0].startswith("LSMSTUDY_NUMBA_CACHE=0: every worker process compiles")
+    monkeypatch.delenv("LSMSTUDY_NUMBA_CACHE")
+    said.clear()
+    runner._compile_first(todo, said.append)
+    assert compiled == [[(True, True)]] and "compiling the numba kernels" in said[0]
+    from lsmstudy.kernels.warm import mark_warm
+
+    mark_warm((True, True))
+    said.clear()
+    runner._compile_first(todo, said.append)
+    assert compiled == [[(True, True)]] and said == []  # warm: the workers only load
