@@ -284,9 +284,9 @@ SUMMARY_COLUMNS = ("seeds ok", "shielded depth (mm)", "damaged depth (mm)", "dam
 SUMMARY_NOTE = (
     "mean ± standard deviation over each point's finished seeds; 'no severe damage': no slab "
     "reached the severe-damage threshold, so there is no shielded depth, which is not shielding; "
-    "the peak free-surface v includes the ringing of the lattice at the wave front, so it reads "
-    "above the plateau (for a flyer of the target's material the plateau is the impact "
-    "velocity): compare plateaus, not peaks"
+    "the peak free-surface v includes the wave front's overshoot, about 2 % above the plateau "
+    "on the damped default lattice (26 % undamped; docs/model.md section 3), and for a flyer of "
+    "the target's material the plateau is the impact velocity: compare plateaus, not peaks"
 )
 
 
