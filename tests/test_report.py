@@ -146,6 +146,13 @@ seed = {count = 2}
     assert f"case {cid}" in shown.stdout and "probes:" in shown.stdout
     assert "damaged depth" in shown.stdout and "seed 1" in shown.stdout
     assert (tmp_path / "map.png").stat().st_size > 5_000
+    # --map a folder: the map goes into it (it wrote a PNG into the folder's parent, issue 36)
+    maps = tmp_path / "maps" / "inner"
+    maps.mkdir(parents=True)
+    shown = lsm("show", path, "--case", cid[:6], "--map", maps)
+    assert shown.returncode == 0, shown.stderr
+    assert [p.name for p in maps.iterdir()] == [f"damage_map_{cid}.png"]
+    assert [p.name for p in maps.parent.iterdir()] == ["inner"]
 
     # 4. report on a single case's file: a message, not KeyError: 'status'
     single = lsm("report", case_file)

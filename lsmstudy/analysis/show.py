@@ -91,14 +91,19 @@ def describe_case(
     fig = None
     if damage_map is not None:
         damage_map = Path(damage_map)
-        fmt = damage_map.suffix.lstrip(".").lower() or "png"
+        folder = damage_map.is_dir()  # a folder: the map goes into it, under its own name
+        fmt = "png" if folder else damage_map.suffix.lstrip(".").lower() or "png"
         if fmt not in FORMATS:
             raise ReportError(f"--map {damage_map}: not one of {', '.join(FORMATS)}")
-        damage_map.parent.mkdir(parents=True, exist_ok=True)
-        made = plot_damage_map(Path(case_file), damage_map.parent, [fmt], _plt(),
+        where = damage_map if folder else damage_map.parent
+        where.mkdir(parents=True, exist_ok=True)
+        made = plot_damage_map(Path(case_file), where, [fmt], _plt(),
                                a.get("study_name", ""))  # fmt: skip
         if made.skipped:
             raise ReportError(made.skipped)
-        made.paths[0].replace(damage_map)
-        fig = damage_map
+        if folder:  # (it wrote a PNG into the folder's parent, then failed: issue 36)
+            fig = made.paths[0]
+        else:
+            made.paths[0].replace(damage_map)
+            fig = damage_map
     return "\n".join(lines), fig
