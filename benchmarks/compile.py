@@ -17,8 +17,10 @@ done, and to the end; then once more with the cache warm (``--force``), the same
 
 ``--beside`` runs the cold warm-up of this checkout and of another at the same time, each into
 an empty cache on a core of its own (``taskset``) with one numba thread: before and after under
-the same load, as this shared machine needs. A checkout whose ``warm_up`` takes variants warms
-up the default one (what a study of default cases compiles); an older one compiles them all.
+the same load, as this shared machine needs; each with the CPU seconds its warm-up took, which
+another process's load on the core stretches less than the wall clock. A checkout whose
+``warm_up`` takes variants warms up the default one (what a study of default cases compiles),
+or all four with ``--variants all``; an older one compiles them all. ``--rounds`` repeats it.
 """
 
 from __future__ import annotations
@@ -34,6 +36,12 @@ import time
 from pathlib import Path
 
 SNIPPET = "from lsmstudy.run.simulate import warm_up; print(f'{warm_up():.2f}')"
+#: the same, with the CPU seconds of the warm-up (the process's, on one numba thread): what a
+#: shared machine's load does not stretch the way it stretches the wall clock
+CPU_SNIPPET = (
+    "import time; from lsmstudy.run import simulate; c = time.process_time(); "
+    "w = simulate.warm_up({which}); print(f'{{w:.2f}} {{time.process_time() - c:.2f}}')"
+)
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -95,8 +103,9 @@ def run_times(tree: Path) -> None:
         print(f"{tree} {name}: " + ", ".join(f"{k} {v:.1f} s" for k, v in marks.items()))
 
 
-def beside(other: Path) -> None:
+def beside(other: Path, which: str) -> None:
     trees = {"this": ROOT, "other": other}
+    arg = "simulate.ALL_VARIANTS" if which == "all" else ""
     with tempfile.TemporaryDirectory() as tmp:
         procs = {}
         t0 = time.perf_counter()
@@ -106,13 +115,18 @@ def beside(other: Path) -> None:
             env.pop("NUMBA_CACHE_DIR", None)
             cmd = ["taskset", "-c", str(core % (os.cpu_count() or 1)), sys.executable, "-c"]
             procs[name] = subprocess.Popen(
-                [*cmd, SNIPPET], cwd=tmp, env=env, stdout=subprocess.PIPE, text=True
+                [*cmd, CPU_SNIPPET.format(which=arg)],
+                cwd=tmp,
+                env=env,
+                stdout=subprocess.PIPE,
+                text=True,
             )
         for name, proc in procs.items():
             out, _ = proc.communicate()
             if proc.returncode:
                 raise SystemExit(f"the warm-up of {trees[name]} failed ({proc.returncode})")
-            print(f"{trees[name]}: cold warm-up {float(out.strip().splitlines()[-1]):.1f} s")
+            wall, cpu = out.strip().splitlines()[-1].split()
+            print(f"{trees[name]}: cold warm-up {float(wall):.1f} s, {float(cpu):.1f} s of CPU")
         print(f"both done {time.perf_counter() - t0:.1f} s after the start")
 
 
@@ -168,7 +182,9 @@ def _install_profile():
         row = prof["top"].setdefault(top["name"], dict.fromkeys(STAGES, 0.0))
         row[stage] += seconds
         if owner is not None:
-            prof["disp"].setdefault(owner, {"self": 0.0, "compiles": 0})["self"] += seconds
+            d = prof["disp"].setdefault(owner, {"self": 0.0, "compiles": 0})
+            d["self"] += seconds
+            d[stage] = d.get(stage, 0.0) + seconds
 
     def owner() -> str | None:
         for frame in reversed(stack):
@@ -323,10 +339,12 @@ def print_profile(prof: dict, title: str) -> None:
         tot = [sum(r[k] for r in steps.values()) for k in names]
         print("| all | " + " | ".join(f"**{t:.1f}**" for t in tot) + " |")
     print("\nthe dispatchers' own time (their passes and LLVM, not their callees'), the largest:\n")
-    print("| dispatcher | own s | compiles |\n| --- | --- | --- |")
+    print("| dispatcher | own s | " + " | ".join(STAGES) + " | compiles |")
+    print("|" + " --- |" * (len(STAGES) + 3))
     disp = sorted(prof["disp"].items(), key=lambda kv: -kv[1]["self"])
     for name, d in disp[:15]:
-        print(f"| {name} | {d['self']:.1f} | {d['compiles']} |")
+        cells = " | ".join(f"{d.get(s, 0.0):.1f}" for s in STAGES)
+        print(f"| {name} | {d['self']:.1f} | {cells} | {d['compiles']} |")
     print("\nthe passes, summed over every compile (own time), the largest:\n")
     print("| pass | own s |\n| --- | --- |")
     for name, s in sorted(prof["pass"].items(), key=lambda kv: -kv[1])[:10]:
@@ -370,7 +388,8 @@ def main() -> None:
     ap.add_argument("--tree", type=Path, default=ROOT, help="the checkout to import")
     ap.add_argument("--beside", type=Path, help="another checkout, compiled at the same time")
     ap.add_argument("--profile", action="store_true", help="each kernel's compile, by stage")
-    ap.add_argument("--variants", choices=("default", "all"), default="all", help="--profile's")
+    ap.add_argument("--variants", choices=("default", "all"), help="default: --profile all")
+    ap.add_argument("--rounds", type=int, default=1, help="--beside this many times")
     ap.add_argument("--save", type=Path, help="--profile's numbers as JSON")
     ap.add_argument("--profile-child", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -378,9 +397,10 @@ def main() -> None:
         r, d, out = args.profile_child
         profile_child(r == "1", d == "1", Path(out))
     elif args.profile:
-        profile(args.tree.resolve(), args.variants, args.save)
+        profile(args.tree.resolve(), args.variants or "all", args.save)
     elif args.beside:
-        beside(args.beside.resolve())
+        for _ in range(args.rounds):
+            beside(args.beside.resolve(), args.variants or "default")
     elif args.run:
         run_times(args.tree.resolve())
     else:
