@@ -139,7 +139,9 @@ def beside(other: Path, which: str) -> None:
 # "<pass> [<qualname>]"), and "numba:llvm_lock" around each call into LLVM (base.py,
 # llvmlite's ffi lock callback: parsing, optimising, code generation, linking). One listener
 # keeps a stack of the open compiles and passes and charges each its time less that of its
-# children, so every second is counted once: to the kernel compiled from Python (the top
+# children, so every second is counted once; the seconds are the CPU time of the thread that
+# compiles (numba compiles on the caller's thread; a shared machine's load stretches the wall
+# clock, much less this): to the kernel compiled from Python (the top
 # level), to the dispatcher whose compile it was, and to a stage.
 
 STAGES = ("typing", "parfors", "inlining", "lowering", "llvm", "other")
@@ -194,7 +196,7 @@ def _install_profile():
 
     class Profile(event.Listener):
         def on_start(self, ev):
-            now = time.perf_counter()
+            now = time.thread_time()
             if ev.kind == "numba:llvm_lock":
                 llvm["depth"] += 1
                 if llvm["depth"] == 1:
@@ -218,7 +220,7 @@ def _install_profile():
                 stack.append(["pass", ev.data["name"].split(" [")[0], now, 0.0])
 
         def on_end(self, ev):
-            now = time.perf_counter()
+            now = time.thread_time()
             if ev.kind == "numba:llvm_lock":
                 llvm["depth"] -= 1
                 if llvm["depth"] == 0:
@@ -269,14 +271,14 @@ def _split_llvm(prof: dict, top: dict) -> None:
 
     def timed_step(fn, step):
         def wrapper(*args, **kwargs):
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             try:
                 return fn(*args, **kwargs)
             finally:
                 row = prof["llvm_steps"].setdefault(
                     top["name"], dict.fromkeys(LLVM_STEPS.values(), 0.0)
                 )
-                row[step] += time.perf_counter() - t0
+                row[step] += time.thread_time() - t0
 
         return wrapper
 
@@ -293,9 +295,10 @@ def profile_child(rotation: bool, damping: bool, out: Path) -> None:
     prof = _install_profile()
     from lsmstudy.run.simulate import warm_up
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     warm_up(((rotation, damping),))
     prof["warm_up"] = time.perf_counter() - t0
+    prof["warm_up_cpu"] = time.thread_time() - c0
     out.write_text(json.dumps(prof))
 
 
@@ -307,8 +310,8 @@ def print_profile(prof: dict, title: str) -> None:
     rows = sorted(prof["top"].items(), key=lambda kv: -kv[1].get("inclusive", 0.0))
     total = {s: sum(r[s] for _, r in rows) for s in STAGES}
     print(
-        f"\n### {title}: warm-up {prof['warm_up']:.1f} s, "
-        f"{sum(r.get('inclusive', 0.0) for _, r in rows):.1f} s in numba's compiles\n"
+        f"\n### {title}: warm-up {prof['warm_up']:.1f} s ({prof.get('warm_up_cpu', 0.0):.1f} s "
+        f"CPU), {sum(r.get('inclusive', 0.0) for _, r in rows):.1f} s CPU in numba's compiles\n"
     )
     head = "| kernel compiled from Python | total s | " + " | ".join(STAGES)
     print(head + " | compiles | passes |")
