@@ -64,9 +64,12 @@ def _kinetic_chunk(lo, hi, vx, vy, om, mass, inertia, rotation):
     return e
 
 
-@nb.njit(parallel=True, **JIT)
+# serial: a sample's sums over the particles cost a few bond passes' worth of a step at most,
+# once an output interval, and a prange here was 8 s of a cold compile (its gufunc, and the
+# chunk's kernel compiled twice more for it: benchmarks/README.md, the compile profile)
+@nb.njit(**JIT)
 def _chunks(particles, slots, consts, target, parts, rotation):
-    for ch in nb.prange(slots.chunk_rows.shape[0] - 1):
+    for ch in range(slots.chunk_rows.shape[0] - 1):
         if rotation:  # a constant flag: the kinetic sums' vector code (and their bits)
             _one_chunk(ch, particles, slots, consts, target, parts, True)
         else:
@@ -184,10 +187,10 @@ def _pair_virial(q, pairs, x, y, k_t, d, width, slab, vir, row, fl):
             vir[row, slab[j]] += 0.5 * g
 
 
-@nb.njit(parallel=True, **JIT)
+@nb.njit(**JIT)  # serial, as _chunks: once an output interval, over the probes' pairs only
 def _pair_strips(pairs, x, y, k_n, d, width, slab, vir, fl):
     start = pairs.strip_start
-    for s in nb.prange(pairs.counts[N_STRIPS]):
+    for s in range(pairs.counts[N_STRIPS]):
         for q in range(start[s], start[s + 1]):
             _pair_virial(
                 q=q,
@@ -207,7 +210,7 @@ def _pair_strips(pairs, x, y, k_n, d, width, slab, vir, fl):
 @nb.njit(**JIT)
 def pair_sums(pairs, particles, consts, slab, n_probes):
     """(per-probe contact virial sums [n_probes], smallest squared pair distance): the sums
-    strip by strip in parallel, added in strip order, then the pairs added since the rebuild;
+    strip by strip, added in strip order, then the pairs added since the rebuild;
     the distance from the last contact pass (pairs.strip_min)."""
     n_strips = pairs.counts[N_STRIPS]
     x, y = particles.x, particles.y
