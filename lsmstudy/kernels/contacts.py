@@ -112,9 +112,9 @@ def _strip_pairs(cx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut
     return n
 
 
-@nb.njit(parallel=True, **JIT)
+@nb.njit(**JIT)
 def _set_refs(cand, n_cand, x, y, ref_x, ref_y):
-    for q in nb.prange(n_cand):
+    for q in range(n_cand):
         p = cand[q]
         ref_x[p] = x[p]
         ref_y[p] = y[p]
@@ -139,6 +139,32 @@ def _strip_room(cx, ncy, periodic, head):
 
 
 @nb.njit(parallel=True, **JIT)
+def _search(ncx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, pi, pj, room, found):
+    """found[t] = the pairs of strip t (``_strip_pairs``), written from pi[room[t]]; the strips
+    in parallel, each in its fixed order."""
+    for t in nb.prange(ncx):
+        found[t] = _strip_pairs(
+            cx=t,
+            ncy=ncy,
+            periodic=periodic,
+            head=head,
+            xs=xs,
+            ys=ys,
+            ids=ids,
+            bond_j=bond_j,
+            state=state,
+            width=width,
+            cut2=cut2,
+            pi=pi,
+            pj=pj,
+            at=room[t],
+        )
+
+
+# serial but for the search (``_search``): the rest is a few passes over the candidates, and
+# each prange of it was a gufunc to compile (with numba's parfor passes over the whole
+# function) for every kernel that links this one (benchmarks/README.md, the compile profile)
+@nb.njit(**JIT)
 def build_pairs(pairs, particles, slots, width, cutoff):
     """Fill the pair buffers of ``pairs`` (Contacts) with unbonded candidate pairs nearer than
     ``cutoff``, strip by strip (strips of the depth x at least a cutoff wide).
@@ -147,8 +173,8 @@ def build_pairs(pairs, particles, slots, width, cutoff):
     ``pairs`` is changed, and the caller grows the buffers and calls again; where the search's
     scratch (room_i, room_j) is too small, it returns -1 pairs with counts[ROOM] set. Otherwise
     it records each candidate's position in ref_x/ref_y for the skin test. The strips are
-    searched in parallel, each in a fixed order, so the list is the same on any number of
-    threads.
+    searched in parallel (``_search``), each in a fixed order, so the list is the same on any
+    number of threads.
     """
     cand, ref_x, ref_y, pair_i, pair_j = (
         pairs.cand,
@@ -168,10 +194,10 @@ def build_pairs(pairs, particles, slots, width, cutoff):
         strip_start[1] = 0
         return 0, 1
     cut2 = cutoff * cutoff
-    # the candidates' extent, in blocks on all threads (a min and a max: any order is exact)
+    # the candidates' extent, in blocks (a min and a max: any order is exact)
     n_blocks = (n_cand + 1023) // 1024
     box = np.empty((n_blocks, 4))
-    for blk in nb.prange(n_blocks):
+    for blk in range(n_blocks):
         b_xlo = np.inf
         b_xhi = -np.inf
         b_ylo = np.inf
@@ -214,7 +240,7 @@ def build_pairs(pairs, particles, slots, width, cutoff):
     n_cells = ncx * ncy
     head = np.zeros(n_cells + 1, np.int64)
     cell = np.empty(n_cand, np.int64)
-    for q in nb.prange(n_cand):
+    for q in range(n_cand):
         p = cand[q]
         yy = y[p] - width * math.floor(y[p] / width) if width > 0.0 else y[p]
         cell[q] = _cell_index((x[p] - x_lo) / sx, ncx) * ncy + _cell_index((yy - y_lo) / sy, ncy)
@@ -236,7 +262,7 @@ def build_pairs(pairs, particles, slots, width, cutoff):
     # one search: each strip writes into its own room, sized by the candidates its cells and
     # their neighbours hold, and the lists are then packed strip after strip
     room = np.zeros(ncx + 1, np.int64)
-    for t in nb.prange(ncx):
+    for t in range(ncx):
         room[t + 1] = _strip_room(t, ncy, periodic, head)
     for t in range(ncx):
         room[t + 1] += room[t]
@@ -246,34 +272,21 @@ def build_pairs(pairs, particles, slots, width, cutoff):
     tmp_i = pairs.room_i
     tmp_j = pairs.room_j
     found = np.zeros(ncx, np.int64)
-    for t in nb.prange(ncx):
-        found[t] = _strip_pairs(
-            cx=t,
-            ncy=ncy,
-            periodic=periodic,
-            head=head,
-            xs=xs,
-            ys=ys,
-            ids=ids,
-            bond_j=bond_j,
-            state=state,
-            width=width,
-            cut2=cut2,
-            pi=tmp_i,
-            pj=tmp_j,
-            at=room[t],
-        )
+    _search(
+        ncx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, tmp_i, tmp_j, room, found
+    )
     start = np.zeros(ncx + 1, np.int64)
     for t in range(ncx):
         start[t + 1] = start[t] + found[t]
     n = start[ncx]
     if n > cap:
         return n, ncx  # nothing of pairs is changed
-    for t in nb.prange(ncx):
+    for t in range(ncx):
         for q in range(found[t]):
             pair_i[start[t] + q] = tmp_i[room[t] + q]
             pair_j[start[t] + q] = tmp_j[room[t] + q]
-    strip_start[: ncx + 1] = start
+    for t in range(ncx + 1):  # a loop: a serial slice assignment compiles its shape error
+        strip_start[t] = start[t]
     _set_refs(cand, n_cand, x, y, ref_x, ref_y)
     return n, ncx
 
