@@ -382,6 +382,40 @@ def advance(
     return done
 
 
+@nb.njit(**JIT)
+def _chunk_energy(lo, hi, x, y, th, vx, vy, om, bond_j, bond_image, state, consts, rotation):
+    """Kinetic energy of particles lo..hi-1 plus the strain energy of the intact slots they own
+    (``state_energy``'s part of one chunk)."""
+    l0, width, mass, inertia = consts.l0, consts.y_period, consts.mass, consts.inertia
+    fe = consts.flyer_end
+    n = x.shape[0]
+    e_kin = 0.0
+    e_rot = 0.0
+    f_kin = 0.0  # a flyer of another material's particles [0, fe)
+    f_rot = 0.0
+    u = 0.0
+    for i in range(lo, hi):
+        if i < fe:
+            f_kin += vx[i] * vx[i] + vy[i] * vy[i]
+            if rotation:
+                f_rot += om[i] * om[i]
+        else:
+            e_kin += vx[i] * vx[i] + vy[i] * vy[i]
+            if rotation:
+                e_rot += om[i] * om[i]
+        k_n, k_s = slot_springs(i, consts)
+        for q in range(3):
+            b = q * n + i
+            if state[b] != 1:
+                continue
+            _, _, _, dn, ds = slot_geometry(b, n, bond_j, bond_image, x, y, th, width, l0, rotation)
+            u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
+    part = 0.5 * mass * e_kin + 0.5 * inertia * e_rot + u
+    if fe > lo:
+        part += 0.5 * consts.flyer_mass * f_kin + 0.5 * consts.flyer_inertia * f_rot
+    return part
+
+
 @nb.njit(parallel=True, **JIT)
 def state_energy(particles, slots, consts, rotation):
     """Kinetic energy plus the intact bonds' strain energy, summed chunk by chunk of rows.
@@ -399,40 +433,27 @@ def state_energy(particles, slots, consts, rotation):
         particles.omega,
     )
     bond_j, bond_image, state = slots.bond_j, slots.bond_image, slots.state
-    l0, width, mass, inertia = consts.l0, consts.y_period, consts.mass, consts.inertia
-    fe = consts.flyer_end
     chunk_rows, n_cols = slots.chunk_rows, slots.n_cols
-    n = x.shape[0]
     n_chunks = chunk_rows.shape[0] - 1
     part = np.zeros(n_chunks)
+    # the chunk's loop in a kernel of its own: numba's parfor passes then see only this loop
+    # (they were 2.3 s of a cold compile over the loop's inlined geometry: --profile)
     for c in nb.prange(n_chunks):
-        lo, hi = chunk_rows[c] * n_cols, chunk_rows[c + 1] * n_cols
-        e_kin = 0.0
-        e_rot = 0.0
-        f_kin = 0.0  # a flyer of another material's particles [0, fe)
-        f_rot = 0.0
-        u = 0.0
-        for i in range(lo, hi):
-            if i < fe:
-                f_kin += vx[i] * vx[i] + vy[i] * vy[i]
-                if rotation:
-                    f_rot += om[i] * om[i]
-            else:
-                e_kin += vx[i] * vx[i] + vy[i] * vy[i]
-                if rotation:
-                    e_rot += om[i] * om[i]
-            k_n, k_s = slot_springs(i, consts)
-            for q in range(3):
-                b = q * n + i
-                if state[b] != 1:
-                    continue
-                _, _, _, dn, ds = slot_geometry(
-                    b, n, bond_j, bond_image, x, y, th, width, l0, rotation
-                )
-                u += 0.5 * k_n * dn * dn + 0.5 * k_s * ds * ds
-        part[c] = 0.5 * mass * e_kin + 0.5 * inertia * e_rot + u
-        if fe > lo:
-            part[c] += 0.5 * consts.flyer_mass * f_kin + 0.5 * consts.flyer_inertia * f_rot
+        part[c] = _chunk_energy(
+            chunk_rows[c] * n_cols,
+            chunk_rows[c + 1] * n_cols,
+            x,
+            y,
+            th,
+            vx,
+            vy,
+            om,
+            bond_j,
+            bond_image,
+            state,
+            consts,
+            rotation,
+        )
     total = 0.0
     for c in range(n_chunks):
         total += part[c]
