@@ -76,7 +76,9 @@ def _chunks(particles, slots, consts, target, parts, rotation):
             _one_chunk(ch, particles, slots, consts, target, parts, False)
 
 
-@nb.njit(**JIT)
+# inlined into _chunks (numba's IR), once per value of rotation: a kernel of its own was
+# compiled, and linked and made machine code of, once for each (--profile)
+@nb.njit(inline="always", **JIT)
 def _one_chunk(ch, particles, slots, consts, target, parts, rotation):
     """parts[ch] = (kinetic, broken target bonds, all finite)."""
     lo, hi = slots.chunk_rows[ch] * slots.n_cols, slots.chunk_rows[ch + 1] * slots.n_cols
