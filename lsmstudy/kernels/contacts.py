@@ -144,7 +144,7 @@ def _search(ncx, ncy, periodic, head, xs, ys, ids, bond_j, state, width, cut2, p
     in parallel, each in its fixed order."""
     for t in nb.prange(ncx):
         found[t] = _strip_pairs(
-            cx=t,
+            cx=np.int64(t),  # one compile: numba types the index int64, in the gufunc uint64
             ncy=ncy,
             periodic=periodic,
             head=head,
