@@ -189,10 +189,10 @@ def _pair_virial(q, pairs, x, y, k_t, d, width, slab, vir, row, fl):
             vir[row, slab[j]] += 0.5 * g
 
 
-@nb.njit(**JIT)  # serial, as _chunks: once an output interval, over the probes' pairs only
+@nb.njit(parallel=True, **JIT)
 def _pair_strips(pairs, x, y, k_n, d, width, slab, vir, fl):
     start = pairs.strip_start
-    for s in range(pairs.counts[N_STRIPS]):
+    for s in nb.prange(pairs.counts[N_STRIPS]):
         for q in range(start[s], start[s + 1]):
             _pair_virial(
                 q=q,
@@ -212,7 +212,7 @@ def _pair_strips(pairs, x, y, k_n, d, width, slab, vir, fl):
 @nb.njit(**JIT)
 def pair_sums(pairs, particles, consts, slab, n_probes):
     """(per-probe contact virial sums [n_probes], smallest squared pair distance): the sums
-    strip by strip, added in strip order, then the pairs added since the rebuild;
+    strip by strip in parallel, added in strip order, then the pairs added since the rebuild;
     the distance from the last contact pass (pairs.strip_min)."""
     n_strips = pairs.counts[N_STRIPS]
     x, y = particles.x, particles.y
