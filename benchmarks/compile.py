@@ -391,7 +391,11 @@ def main() -> None:
     ap.add_argument("--tree", type=Path, default=ROOT, help="the checkout to import")
     ap.add_argument("--beside", type=Path, help="another checkout, compiled at the same time")
     ap.add_argument("--profile", action="store_true", help="each kernel's compile, by stage")
-    ap.add_argument("--variants", choices=("default", "all"), help="default: --profile all")
+    ap.add_argument(
+        "--variants",
+        choices=("default", "all"),
+        help="which variants: --profile all of them unless told, --beside the default",
+    )
     ap.add_argument("--rounds", type=int, default=1, help="--beside this many times")
     ap.add_argument("--save", type=Path, help="--profile's numbers as JSON")
     ap.add_argument("--profile-child", nargs=3, help=argparse.SUPPRESS)
