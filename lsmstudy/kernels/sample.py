@@ -64,16 +64,21 @@ def _kinetic_chunk(lo, hi, vx, vy, om, mass, inertia, rotation):
     return e
 
 
-@nb.njit(parallel=True, **JIT)
+# serial: a sample's sums over the particles cost a few bond passes' worth of a step at most,
+# once an output interval, and a prange here was 8 s of a cold compile (its gufunc, and the
+# chunk's kernel compiled twice more for it: benchmarks/README.md, the compile profile)
+@nb.njit(**JIT)
 def _chunks(particles, slots, consts, target, parts, rotation):
-    for ch in nb.prange(slots.chunk_rows.shape[0] - 1):
+    for ch in range(slots.chunk_rows.shape[0] - 1):
         if rotation:  # a constant flag: the kinetic sums' vector code (and their bits)
             _one_chunk(ch, particles, slots, consts, target, parts, True)
         else:
             _one_chunk(ch, particles, slots, consts, target, parts, False)
 
 
-@nb.njit(**JIT)
+# inlined into _chunks (numba's IR), once per value of rotation: a kernel of its own was
+# compiled, and linked and made machine code of, once for each (--profile)
+@nb.njit(inline="always", **JIT)
 def _one_chunk(ch, particles, slots, consts, target, parts, rotation):
     """parts[ch] = (kinetic, broken target bonds, all finite)."""
     lo, hi = slots.chunk_rows[ch] * slots.n_cols, slots.chunk_rows[ch + 1] * slots.n_cols
