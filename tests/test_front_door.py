@@ -237,3 +237,25 @@ def test_the_impact_strain_of_a_flyer_of_another_material_is_the_impedance_match
     z_f, z_t = flyer.springs.mass * flyer.springs.c_l, spr.mass * spr.c_l
     assert z_f > z_t and copper == pytest.approx(1000.0 * z_f / (z_f + z_t) / spr.c_l)
     assert same < copper < 1.1 * same
+
+
+def test_a_study_nc_copied_in_from_elsewhere_is_named_as_recorded(tmp_path):
+    """A foreign study.nc was reported under a path that does not exist (its relative record
+    resolved against this folder); now as recorded, and said to be not here."""
+    import netCDF4
+
+    from lsmstudy.study.combine import StaleResults, check_current
+    from lsmstudy.study.spec import load_study
+
+    path = write(tmp_path, "study", 'name = "x"')
+    study = load_study(path)
+    study.output.mkdir(parents=True)
+    nc = study.output / "study.nc"
+    with netCDF4.Dataset(nc, "w") as f:
+        f.study_digest = "0" * 16
+        f.study_path = "../../../elsewhere/theirs.toml"
+    with pytest.raises(StaleResults) as err:
+        check_current(study, nc)
+    message = str(err.value)
+    assert "recorded as ../../../elsewhere/theirs.toml, which is not here" in message
+    assert str(tmp_path.parent / "elsewhere") not in message

@@ -287,12 +287,16 @@ def check_current(study: Study, nc: Path) -> None:
         origin = getattr(f, "study_path", None)
     if digest == study_digest(study):
         return
+    raw = origin
     origin = recorded_path(origin, nc.parent) if origin else "an older lsmstudy"
     if origin != str(study.path.resolve()):
+        named = origin
+        if raw and not Path(origin).exists():  # a study.nc copied in from elsewhere
+            named = f"recorded as {raw}, which is not here: a study.nc copied from elsewhere?"
         raise StaleResults(
             study.path,
             "",
-            f"{nc} holds the results of another study file ({origin}) that writes to the same "
+            f"{nc} holds the results of another study file ({named}) that writes to the same "
             "folder; give one of them its own [study] name or output",
         )
     raise StaleResults(
