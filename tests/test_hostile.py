@@ -241,6 +241,11 @@ def test_schedulers_that_are_not_dask_are_exit_6_within_the_timeout(tmp_path):
     finally:
         http.terminate()
         http.wait()
+    # a port that refuses: said at once, not after the whole --timeout (issue 36)
+    t0 = time.perf_counter()
+    res = lsm("run", path, "--scheduler", f"tcp://127.0.0.1:{_free_port()}", "--timeout", "30")
+    refused(res, 6, "the connection was refused")
+    assert time.perf_counter() - t0 < 15
 
 
 # -- refusals at plan: fast ----------------------------------------------------------------

@@ -302,6 +302,7 @@ def _connect(scheduler: str, connect_timeout: float):
         raise SchedulerUnreachable(
             f"--scheduler {scheduler!r}: not a scheduler address; give tcp://HOST:PORT"
         )
+    _refused_at_once(scheduler, connect_timeout)
     got: dict = {}
 
     def attempt():
@@ -322,6 +323,27 @@ def _connect(scheduler: str, connect_timeout: float):
         f"({why}); check the address and that 'dask scheduler' runs there",
         hung=thread.is_alive(),
     )
+
+
+def _refused_at_once(scheduler: str, connect_timeout: float) -> None:
+    """A tcp:// address whose port refuses the connection is said at once: distributed's
+    client retries a refused connection until its timeout (issue 36: the whole 20 s)."""
+    import socket
+
+    if not scheduler.startswith("tcp://") and "://" in scheduler:
+        return  # tls, ws...: their own handshake, left to distributed
+    host, _, port = scheduler.split("://", 1)[-1].rstrip("/").rpartition(":")
+    host = host.strip("[]")
+    try:
+        with socket.create_connection((host, int(port)), timeout=min(connect_timeout, 5.0)):
+            return
+    except ConnectionRefusedError:
+        raise SchedulerUnreachable(
+            f"--scheduler {scheduler}: the connection was refused (nothing listens on port "
+            f"{port} of {host}); check the address and that 'dask scheduler' runs there"
+        ) from None
+    except (OSError, ValueError):
+        return  # a time-out or a name not found: distributed's attempt says it, in its time
 
 
 def worker_count(n_tasks: int, workers: int | None, cores: int) -> tuple[int, str]:
