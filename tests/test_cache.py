@@ -140,3 +140,18 @@ def test_the_client_says_where_the_cache_is_off_and_compiles_only_what_is_not_wa
     said.clear()
     runner._compile_first(todo, said.append)
     assert compiled == [[(True, True)]] and said == []  # warm: the workers only load
+
+
+def test_a_users_numba_cache_dir_is_not_lsmstudys_to_show_check_or_clear(tmp_path, monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "theirs"))
+    (tmp_path / "theirs").mkdir()
+    (tmp_path / "theirs" / "k.nbc").write_text("x")
+    runner = CliRunner()
+    res = runner.invoke(app, ["cache"])
+    assert res.exit_code == 0 and "numba's own layout" in res.output
+    res = runner.invoke(app, ["cache", "--clear"])
+    assert res.exit_code == 2 and "delete it yourself" in res.output
+    assert (tmp_path / "theirs" / "k.nbc").exists()
+    crash = lambda v: [sys.executable, "-c", CRASH]  # noqa: E731
+    assert cache_check.check_new_folder([(True, True)], print, crash)  # not checked, not moved
+    assert (tmp_path / "theirs" / "k.nbc").exists()

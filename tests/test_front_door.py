@@ -259,3 +259,96 @@ def test_a_study_nc_copied_in_from_elsewhere_is_named_as_recorded(tmp_path):
     message = str(err.value)
     assert "recorded as ../../../elsewhere/theirs.toml, which is not here" in message
     assert str(tmp_path.parent / "elsewhere") not in message
+
+
+@pytest.mark.parametrize(
+    "output, words",
+    [('"' + "o" * 300 + '"', "a file system takes 255"), ('"~nosuchuser-lsm/x"', "study.output")],
+)
+@pytest.mark.parametrize("command", ["plan", "status", "report"])
+def test_an_output_no_folder_can_have_is_refused(tmp_path, command, output, words):
+    """A 300-byte output folder raised 'File name too long' in status and report; an unknown
+    ~user, a RuntimeError in every command (review of issue 36)."""
+    path = write(tmp_path, "study", f'name = "x"\noutput = {output}')
+    res = invoke(command, path)
+    assert res.exit_code == 2 and words in res.output, res.output
+    assert tree(tmp_path) == ["s.toml"]
+
+
+def test_limit_in_a_grid_with_the_damping_is_refused(tmp_path):
+    """The base's limit moves with the damping: in a damping_ratio x time_step_factor grid a
+    "limit" level would stand above the limit of the more damped cases."""
+    path = tmp_path / "c.toml"
+    path.write_text(
+        SCENE + "[converge]\n[[converge.combine]]\ndamping_ratio = [0.0, 0.2]\n"
+        'time_step_factor = [0.1, "limit"]\n'
+    )
+    res = invoke("converge", path, "--plan")
+    assert res.exit_code == 2 and "moves with the damping" in res.output, res.output
+
+
+def test_a_bad_case_file_leaves_no_results_folder(tmp_path):
+    """case checked its output (and made its folder) before the case's keys."""
+    path = tmp_path / "c.toml"
+    path.write_text(SCENE.replace("velocity = 300.0", "velocty = 300.0"))
+    res = invoke("case", path)
+    assert res.exit_code == 2 and "velocty" in res.output
+    assert tree(tmp_path) == ["c.toml"]
+
+
+def test_an_explore_grid_is_bounded_and_a_large_one_estimated_from_a_sample(tmp_path):
+    big = KINDS["explore"].replace(
+        'parameters = { "voids.porosity" = [0.0, 0.2] }\npoints = { "voids.porosity" = 3 }',
+        'parameters = { "voids.porosity" = [0.0, 0.2], "drive.velocity" = [100.0, 900.0] }\n'
+        'points = { "voids.porosity" = {n}, "drive.velocity" = {n} }',
+    )
+    path = tmp_path / "e.toml"
+    path.write_text(big.replace("{n}", "400"))  # 160,000 points
+    res = invoke("explore", path, "--plan")
+    assert res.exit_code == 2 and "more than 100,000" in res.output, res.output
+    path.write_text(big.replace("{n}", "40").replace("budget = 4", "budget = 10000"))
+    res = invoke("explore", path, "--plan")
+    assert res.exit_code == 0 and "1600 grid points; at most 3200 cases" in res.output, res.output
+
+
+def test_calibrates_most_cases_count_every_round_it_can_run(tmp_path):
+    """The ladder's max_rounds - 1 more rounds and its final one, the spall fit's 2 R - 1
+    rounds of two tests: 14 + 4 x 7 + 2 x 7 = 56 cases for the shipped file (it said 47)."""
+    from lsmstudy.analysis.calibrate import estimate, load
+
+    plan = load(Path(__file__).parents[1] / "studies/materials/alumina.toml")
+    est = estimate(plan)
+    rounds, ladder = plan.options["max_rounds"], plan.options["ladder"]
+    assert est["cases"] == 2 + ladder + 5
+    assert est["most_cases"] == est["cases"] + rounds * ladder + 2 * (2 * rounds - 1)
+
+
+def test_the_kept_record_follows_takeovers_both_ways_and_an_unreadable_one_is_foreign(tmp_path):
+    """B takes A's folder over, then A takes it back: each keeps the other's case files only,
+    never its own, and only files still there; a .study.json that cannot be read is not
+    taken as nobody's (run without --replace would have reused the folder)."""
+    import json
+
+    from lsmstudy.study.provenance import kept_ids, orphans, ownership, record_owner
+    from lsmstudy.study.spec import load_study
+
+    (tmp_path / "a.toml").write_text('[study]\nname = "a"\noutput = "shared"\n' + KINDS["study"])
+    (tmp_path / "b.toml").write_text(
+        '[study]\nname = "b"\noutput = "shared"\n' + KINDS["study"].replace("[0, 1]", "[5]")
+    )
+    a, b = load_study(tmp_path / "a.toml"), load_study(tmp_path / "b.toml")
+    a.cases_dir.mkdir(parents=True)
+    for c in a.cases:
+        a.case_file(c.id).write_text("")
+    record_owner(a)
+    assert ownership(b)[0] == "foreign"
+    record_owner(b)
+    assert set(kept_ids(b)) == {c.id for c in a.cases} and orphans(b) == []
+    b.case_file(b.cases[0].id).write_text("")
+    a.case_file(a.cases[1].id).unlink()  # gone: no longer kept
+    record_owner(a)  # A takes it back
+    rec = json.loads((a.output / ".study.json").read_text())
+    assert [k["cases"] for k in rec["kept"]] == [[b.cases[0].id]], rec
+    assert set(kept_ids(a)) == {b.cases[0].id}
+    (a.output / ".study.json").write_text("{not json")
+    assert ownership(a)[0] == "foreign"

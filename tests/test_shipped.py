@@ -59,7 +59,7 @@ def test_the_accuracy_studies_take_their_top_time_step_from_the_limit():
 
 def test_the_limit_is_the_one_the_clock_refuses_above():
     """time_step_factor_limit is the clock's own bound: a case just above it is refused, one
-    just under it is built (with rotation off and undamped too, and with a copper flyer)."""
+    just under it is built (the default, undamped, and with a copper flyer)."""
     import copy
 
     from lsmstudy.model.case import CaseError, resolve_case

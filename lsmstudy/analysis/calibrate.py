@@ -447,8 +447,8 @@ def first_round(plan: Plan) -> list[tuple[str, dict]]:
 def estimate(plan: Plan) -> dict:
     """What a calibration will cost, before it starts: its first round's cases and their
     estimated core-seconds (``study.cost``, the estimate of ``lsmstudy plan``), and the most
-    cases its rounds can add (``max_rounds`` ladders, ``2 max_rounds - 1`` spall rounds of two
-    tests), costed at the first round's mean per stage."""
+    cases its rounds can add (``max_rounds - 1`` more ladders and the final one, ``2 max_rounds
+    - 1`` spall rounds of two tests), costed at the first round's mean per stage."""
     from lsmstudy.study.cost import case_cost, describe_cases
 
     cases = first_round(plan)
@@ -465,8 +465,9 @@ def estimate(plan: Plan) -> dict:
     }
     mean = {s: sum(v) / len(v) for s, v in stage.items() if v}
     rounds = plan.options["max_rounds"]
-    more_ladders = (rounds - 1) * plan.options["ladder"]
-    more_spall = 2 * (2 * rounds - 1 - 1)
+    # the ladder's other rounds and its final one; the spall fit's 2 R - 1 rounds of two tests
+    more_ladders = rounds * plan.options["ladder"]
+    more_spall = 2 * (2 * rounds - 1)
     first = sum(by_label.values())
     return {
         "cases": len(study.cases),

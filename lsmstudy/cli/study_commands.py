@@ -271,7 +271,7 @@ def _status_table(study, nc: Path, n_done: int) -> None:
         pass
     except OSError as exc:  # a truncated or damaged study.nc: said, and read from the cases
         if not _damaged(exc):
-            raise
+            _os_error(exc, f"cannot read {nc}")
         typer.echo(f"{nc} cannot be read (truncated or damaged); 'lsmstudy run' rewrites it")
     if n_done > STATUS_READS:
         typer.echo(
@@ -296,7 +296,7 @@ def _study_nc(study: Path) -> Path:
     except OSError as exc:
         if _damaged(exc):
             _read_error(exc)
-        raise
+        _os_error(exc, f"cannot read the results of {study}")
 
 
 @app.command(
@@ -403,7 +403,9 @@ def show_command(
     except (StudyError, ValueError) as exc:
         _fail(str(exc))
     except OSError as exc:
-        _os_error(exc, f"cannot read {path} or write {damage_map}")
+        if _damaged(exc):
+            _read_error(exc)
+        _os_error(exc, f"cannot read {path}" + (f" or write {damage_map}" if damage_map else ""))
     typer.echo(text)
     if fig:
         typer.echo(f"wrote {fig}")

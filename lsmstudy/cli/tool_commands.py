@@ -54,13 +54,13 @@ def case_command(
 
     # like a study's, the default is beside the file, whatever the current folder
     output = output or case_file.parent / "results" / f"{case_file.stem}.nc"
-    _check_writable(output)  # before the run, not after it
     bar = _progress_printer()
     try:
         from lsmstudy.model.case import resolve_case
         from lsmstudy.model.scene import flyer_note
 
         note = flyer_note(resolve_case(case))
+        _check_writable(output)  # after the case's keys are checked, before the run
         if note:
             typer.echo(f"note: {note}", err=True)
         ds = simulate(case, threads=threads or None, progress=bar)
@@ -245,7 +245,6 @@ def calibrate_command(
         _os_error(exc, f"{file}: cannot read it")
     from lsmstudy.analysis.calibrate import _study
 
-    _refuse_foreign(file, _study(plan, []))
     try:
         est = estimate(plan)
     except StudyError as exc:
@@ -258,6 +257,7 @@ def calibrate_command(
     )
     if plan_only:
         return
+    _refuse_foreign(file, _study(plan, []))
     try:
         result = calibrate(plan, workers=workers or None, echo=typer.echo)
         if check:
@@ -311,7 +311,6 @@ def explore_command(
         _fail(str(exc))
     except OSError as exc:
         _os_error(exc, f"{file}: cannot read it")
-    _refuse_foreign(file, _study(plan, [])[0])
     try:
         est = estimate(plan)
     except StudyError as exc:
@@ -332,6 +331,7 @@ def explore_command(
         )
     if plan_only:
         return
+    _refuse_foreign(file, _study(plan, [])[0])
     typer.echo(f"{file}: exploring {', '.join(plan.spec.keys)} in batches of {2 * n} cases")
     try:
         sp = explore(plan, workers=workers or None, scheduler=scheduler, echo=typer.echo)
@@ -373,6 +373,13 @@ def cache_command(
     --clear empties it (and the folders of other versions, and any set aside as poisoned)."""
     from lsmstudy.kernels.cache import cache_dir, enabled
 
+    theirs = os.environ.get("NUMBA_CACHE_DIR")
+    if theirs:  # numba's own folder, as the user set it (kernels.jit): not lsmstudy's to manage
+        if clear:
+            _fail(f"NUMBA_CACHE_DIR={theirs} is numba's own cache: delete it yourself, or unset it")
+        typer.echo(f"kernel cache: NUMBA_CACHE_DIR={theirs} (numba's own layout; unset it for")
+        typer.echo("  lsmstudy's folder, its check and --clear)")
+        return
     folder = cache_dir()
     root = folder.parent
     others = sorted(p for p in root.iterdir() if p != folder) if root.is_dir() else []

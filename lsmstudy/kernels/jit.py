@@ -128,8 +128,16 @@ def _install_compile_lock() -> bool:
             self.held = False
             self.mutex = threading.Lock()
 
+        def _moved(self) -> bool:
+            """The open lock file is no longer the folder's (the folder was set aside as
+            poisoned, run.cache_check): a few microseconds, against 12 a turn."""
+            try:
+                return os.stat(path).st_ino != os.fstat(self.handle.fileno()).st_ino
+            except OSError:
+                return True
+
         def _file(self):
-            if self.handle is None or self.pid != os.getpid():
+            if self.handle is None or self.pid != os.getpid() or self._moved():
                 try:
                     path.parent.mkdir(parents=True, exist_ok=True)
                     self.handle = open(path, "a")  # noqa: SIM115 (kept open: 12 us a turn, 81 reopened)

@@ -28,11 +28,14 @@ CHECK_TIMEOUT = 1800.0
 
 
 def enabled() -> bool:
-    """The cache is on, compiled (not NUMBA_DISABLE_JIT) and the check not turned off."""
+    """The cache is on and lsmstudy's (no NUMBA_CACHE_DIR), compiled (not NUMBA_DISABLE_JIT),
+    and the check not turned off."""
     from lsmstudy.kernels.cache import enabled as cache_enabled
 
     jit_off = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
-    return cache_enabled() and not jit_off and os.environ.get(ENV, "1") != "0"
+    # a user's NUMBA_CACHE_DIR is numba's own folder, not lsmstudy's: not checked, not moved
+    theirs = bool(os.environ.get("NUMBA_CACHE_DIR"))
+    return cache_enabled() and not jit_off and not theirs and os.environ.get(ENV, "1") != "0"
 
 
 def warm_up_command(variants: Sequence[tuple[bool, bool]]) -> list[str]:

@@ -111,6 +111,12 @@ def _grid_values(lo: float, hi: float, n: int) -> np.ndarray:
     return np.array([float(f"{v:.12g}") for v in np.linspace(lo, hi, n)])
 
 
+#: the most grid points an explore file may name (as ``plan`` refuses more cases), and the
+#: most that its estimate describes one by one (an even sample of a larger grid stands for it)
+MAX_GRID = 100_000
+ESTIMATE_POINTS = 256
+
+
 def parse_spec(path, section) -> Spec:
     """Check an [explore] section; every message names the key at fault."""
     if not isinstance(section, dict):
@@ -161,6 +167,11 @@ def parse_spec(path, section) -> Spec:
     for key in points:
         if key not in params:
             raise ExploreError(path, f"explore.points.{key}", "is not one of the parameters")
+    n_grid = math.prod(a.size for a in axes)
+    if n_grid > MAX_GRID:
+        raise ExploreError(
+            path, "explore.points", f"a grid of {n_grid:,} points, more than {MAX_GRID:,}"
+        )
     quantity = section.get("quantity", "shielded_depth")
     if quantity not in scalar_outputs():
         raise ExploreError(path, "explore.quantity", f"{quantity!r} is not a scalar output; "
@@ -529,14 +540,19 @@ def value_of(ds, quantity: str) -> float:
 
 
 def estimate(plan: Plan) -> dict:
-    """What a search will cost, before it starts: every grid point's case (its first seed)
-    costed by ``study.cost`` (``lsmstudy plan``'s estimate), and the most cases it can run
+    """What a search will cost, before it starts: every grid point's case (its first seed; an
+    even sample of ``ESTIMATE_POINTS`` of a larger grid) costed by ``study.cost`` (``lsmstudy
+    plan``'s estimate), and the most cases it can run
     (every point at its most seeds, or the budget, whichever is less) at their mean cost; and
     the cases of a round (``2 x workers``, as ``explore`` asks them)."""
     from lsmstudy.study.cost import case_cost, describe_cases
 
     nodes = list(itertools.product(*[range(len(a)) for a in plan.spec.axes]))
-    study, _ = _study(plan, [(nd, 0) for nd in nodes])
+    shown = nodes
+    if len(nodes) > ESTIMATE_POINTS:  # an even sample, the corners among them
+        pick = np.unique(np.linspace(0, len(nodes) - 1, ESTIMATE_POINTS).round().astype(int))
+        shown = [nodes[i] for i in pick]
+    study, _ = _study(plan, [(nd, 0) for nd in shown])
 
     def where(c, exc):
         return ExploreError(plan.path, exc.key, f"{exc.message} (at {c.swept})")

@@ -156,7 +156,18 @@ def read_header(path: Path, data: dict) -> tuple[str, Path]:
     bad = control_character(output)
     if bad:
         raise StudyError(path, "study.output", f"{bad} in the folder name {output!r}")
-    folder = tidy(path.parent / Path(output).expanduser())
+    try:
+        expanded = Path(output).expanduser()
+    except RuntimeError as exc:  # ~user of no such user
+        raise StudyError(path, "study.output", f"{output!r}: {exc}") from None
+    long = [part for part in expanded.parts if len(part.encode("utf-8")) > 255]
+    if long:
+        raise StudyError(
+            path,
+            "study.output",
+            f"a folder name of {len(long[0].encode('utf-8'))} bytes; a file system takes 255",
+        )
+    folder = tidy(path.parent / expanded)
     check_results_folder(path, folder, "study.output" if "output" in meta else "study.name")
     return name, folder
 

@@ -245,11 +245,21 @@ def record_owner(study: Study) -> None:
     with the ids of its case files left in ``cases/`` (not this study's to prune)."""
     old = results_owner(study)
     kept = list(old.get("kept", [])) if old and isinstance(old.get("kept"), list) else []
-    if old is not None and ownership(study)[0] == "foreign":
+    # what is still another study file's: not this one's own (taken over back), and only the
+    # case files still there
+    here, mine = _case_ids(study), _relative(study.path, study.output)
+    kept = [
+        {**k, "cases": [c for c in k.get("cases", []) if c in here]}
+        for k in kept
+        if isinstance(k, dict) and k.get("study_file") != mine
+    ]
+    kept = [k for k in kept if k["cases"]]
+    if ownership(study)[0] == "foreign":  # taken over (run --replace)
         ours = {c.id for c in study.cases}
-        theirs = sorted(_case_ids(study) - ours - set(kept_ids(study)))
+        theirs = sorted(here - ours - {c for k in kept for c in k["cases"]})
         if theirs:
-            kept.append({"study_file": old.get("study_file"), "cases": theirs})
+            owner = old.get("study_file") if old else f"an unreadable {STUDY_RECORD}"
+            kept.append({"study_file": owner, "cases": theirs})
     rec = {"study_file": _relative(study.path, study.output), "digest": study_digest(study)}
     if kept:
         rec["kept"] = kept
@@ -273,6 +283,8 @@ def ownership(study: Study) -> tuple[str, dict | None]:
     """
     rec = results_owner(study)
     if rec is None:
+        if (study.output / STUDY_RECORD).exists():  # there, but not readable: not ours to take
+            return "foreign", {"study_file": f"an unreadable {STUDY_RECORD}"}
         return "none", None
     owner = recorded_path(rec.get("study_file"), study.output)
     same_file = owner == str(study.path.resolve())

@@ -85,9 +85,9 @@ class Plan:
 #: 0.866); a level taken from the limit follows the default when the default moves (the
 #: damped default's limit is 0.7956, and a typed 0.85 made every accuracy study unplannable).
 LIMIT = "limit"
-#: the levers whose level may be 0 (no damping, no skin); every other level is > 0 (0
-#: particles per void divided by zero; a time step, an interval or an end of 0 is no run)
-ZERO_LEVELS = ("damping_ratio", "contact_skin")
+#: the levers whose level may be 0 (no damping); every other level is > 0 (0 particles per void
+#: divided by zero; a time step, an interval, an end or a skin of 0 is no run)
+ZERO_LEVELS = ("damping_ratio",)
 LIMIT_SHARE = 0.98
 
 
@@ -318,6 +318,12 @@ def _expand(path, data, base, spec, conventions, n_seeds, width_seeds) -> tuple[
                 path, f"converge.combine[{g}]", "a combination names two levers with their lists"
             )
         (l1, v1), (l2, v2) = combo.items()
+        if "damping_ratio" in combo and LIMIT in combo.get("time_step_factor", []):
+            raise ConvergeError(
+                path, f"converge.combine[{g}].time_step_factor",
+                '"limit" is the base scene\'s limit, which moves with the damping: give the '
+                "time steps as numbers in a grid with damping_ratio",
+            )  # fmt: skip
         v1, v2 = _numbers(path, l1, v1, base=base), _numbers(path, l2, v2, base=base)
         ref = (finest(l1, v1), finest(l2, v2))
         b = (base_level(l1, base), base_level(l2, base))
