@@ -141,11 +141,15 @@ seed = {count = 2}
 
     # 2. show: one case's record, probes and damage map
     cid = next(c.id for c in study.cases if c.swept["seed"] == 1)
+    theirs = tmp_path / f"damage_map_{cid}.png"  # the report's own map, beside --map's file
+    theirs.write_bytes(b"the report's map")
     shown = lsm("show", path, "--case", cid[:6], "--map", tmp_path / "map.png")
     assert shown.returncode == 0, shown.stderr
     assert f"case {cid}" in shown.stdout and "probes:" in shown.stdout
     assert "damaged depth" in shown.stdout and "seed 1" in shown.stdout
     assert (tmp_path / "map.png").stat().st_size > 5_000
+    assert theirs.read_bytes() == b"the report's map"  # it was drawn over, then moved away
+    assert not list(tmp_path.glob(".map-*"))
     # --map a folder: the map goes into it (it wrote a PNG into the folder's parent, issue 36)
     maps = tmp_path / "maps" / "inner"
     maps.mkdir(parents=True)

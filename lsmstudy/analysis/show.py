@@ -97,13 +97,23 @@ def describe_case(
             raise ReportError(f"--map {damage_map}: not one of {', '.join(FORMATS)}")
         where = damage_map if folder else damage_map.parent
         where.mkdir(parents=True, exist_ok=True)
-        made = plot_damage_map(Path(case_file), where, [fmt], _plt(),
-                               a.get("study_name", ""))  # fmt: skip
-        if made.skipped:
-            raise ReportError(made.skipped)
-        if folder:  # (it wrote a PNG into the folder's parent, then failed: issue 36)
-            fig = made.paths[0]
-        else:
-            made.paths[0].replace(damage_map)
-            fig = damage_map
+        import shutil
+        import tempfile
+
+        # a file's name: drawn in a scratch folder beside it, then moved there (drawn under its
+        # own name in the file's folder, it replaced the report's map of the same case)
+        scratch = where if folder else Path(tempfile.mkdtemp(prefix=".map-", dir=where))
+        try:
+            made = plot_damage_map(Path(case_file), scratch, [fmt], _plt(),
+                                   a.get("study_name", ""))  # fmt: skip
+            if made.skipped:
+                raise ReportError(made.skipped)
+            if folder:  # (it wrote a PNG into the folder's parent, then failed: issue 36)
+                fig = made.paths[0]
+            else:
+                made.paths[0].replace(damage_map)
+                fig = damage_map
+        finally:
+            if not folder:
+                shutil.rmtree(scratch, ignore_errors=True)
     return "\n".join(lines), fig
