@@ -318,9 +318,9 @@ def test_user_mistakes_are_messages_with_their_exit_codes(tmp_path):
     res = lsm("run", study(**{str(tmp_path / "out"): str(ro)}))
     assert res.returncode == 6 and "cannot write the results" in res.stderr, res.stderr
     no_traceback(res)
-    # 4. an unreachable scheduler: a message, exit 6
+    # 4. an unreachable scheduler: a message, exit 6 (a port that refuses: said at once)
     res = lsm("run", study(), "--scheduler", "tcp://127.0.0.1:9", "--timeout", "1")
-    assert res.returncode == 6 and "no dask scheduler answered within 1 s" in res.stderr
+    assert res.returncode == 6 and "the connection was refused" in res.stderr, res.stderr
     no_traceback(res)
     # report of a study that has not run
     res = lsm("report", study())
