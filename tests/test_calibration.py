@@ -210,8 +210,8 @@ elastic_limit = "Ahrens, Gust and Royce (1968)"
 """
 
 
-# over 60 s (91 s, 2026-12-25): every stage of a calibration on the platform, then a rerun that
-# must run nothing
+# over 60 s on a loaded machine (43 s quiet, 91 s loaded; 2026-12-25): every stage of a calibration
+# on the platform, then a rerun that must run nothing
 @pytest.mark.slow
 def test_calibrate_meets_its_targets_on_a_small_ladder_and_resumes(tmp_path):
     path = tmp_path / "alumina.toml"

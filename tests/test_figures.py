@@ -156,9 +156,9 @@ def test_energy_partition_shares_of_the_initial_total():
     assert out["error"] == pytest.approx(0.01)
 
 
-# over 60 s (247 s in a clean clone's run, 2026-12-25, loaded 2-core VM): make figures-quick's
-# small studies end to end on two dask workers, the one check that every figure is drawn and its
-# claims decided from real case files
+# about 60 s (60.6 s in a clean clone's run on a quiet 2-core VM, 247 s loaded; 2026-12-25): make
+# figures-quick's small studies end to end on two dask workers, the one check that every figure is
+# drawn and its claims decided from real case files
 @pytest.mark.slow
 def test_the_quick_figures_are_drawn_and_their_claims_decided(tmp_path):
     """make figures-quick, into a temporary folder: the small studies run on two dask workers,

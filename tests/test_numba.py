@@ -82,8 +82,8 @@ def kernel_functions(env_changes):
     return jitted, plain
 
 
-# over 60 s (153 s, 2026-12-25): the kernel tests again with NUMBA_DISABLE_JIT=1, the kernels'
-# bodies run as Python (their coverage, STYLE.md)
+# over 60 s on a loaded machine (40 s quiet, 153 s loaded; 2026-12-25): the kernel tests again with
+# NUMBA_DISABLE_JIT=1, the kernels' bodies run as Python (their coverage, STYLE.md)
 @pytest.mark.slow
 def test_kernel_tests_pass_with_the_jit_disabled():
     no_jit = {"NUMBA_DISABLE_JIT": "1"}
@@ -160,9 +160,9 @@ def physics(path):
     return ds
 
 
-# over 60 s (239 s, 2026-12-25): two processes fill an empty cache at once (one compiles the
-# default variant cold, the other waits and loads), then a copy of the package loads it: the
-# cold compile is the cost (issue 34 cuts it)
+# up to 60 s and more (53 s quiet, 239 s loaded; 2026-12-25): two processes fill an empty cache at
+# once (one compiles the default variant cold, the other waits and loads), then a copy of the
+# package loads it: the cold compile is the cost (issue 34 cuts it)
 @pytest.mark.slow
 def test_two_processes_filling_a_cold_cache_at_once_agree_and_a_third_loads_from_it(
     tmp_path, monkeypatch

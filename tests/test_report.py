@@ -71,8 +71,9 @@ def high_priority_failures(nc: Path, version: str) -> list[str]:
     return [f"{c['name']}: {c['msgs']}" for c in found if c["msgs"]]
 
 
-# over 60 s (94 s, 2026-12-25): a real 8-case study on a local cluster, then its report and
-# figures; the module's first, so it pays the cluster's start and the workers' first loads
+# over 60 s on a loaded machine (32 s quiet, 94 s loaded; 2026-12-25): a real 8-case study on a
+# local cluster, then its report and figures; the module's first, so it pays the cluster's start and
+# the workers' first loads
 def test_a_zip_and_seed_study_gets_a_report_per_zip_point_with_seeds_apart(tmp_path):
     path = write(
         tmp_path / "zip.toml",
@@ -201,8 +202,8 @@ def test_a_sample_length_sweep_has_common_probe_and_slab_grids(tmp_path):
     ]
 
 
-# over 60 s (68 s, 2026-12-25): five small studies through the CLI (resume, stale, foreign,
-# --replace, prune)
+# over 60 s on a loaded machine (27 s quiet, 68 s loaded; 2026-12-25): five small studies through
+# the CLI (resume, stale, foreign, --replace, prune)
 def test_results_are_tied_to_their_study_file(tmp_path):
     path = write(tmp_path / "pv.toml", '"drive.velocity" = [300.0, 600.0]\n')
     assert lsm("run", path, "--workers", "1").returncode == 0

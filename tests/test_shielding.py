@@ -61,8 +61,8 @@ def rear_quarter_damage(ds):
     return float(np.nanmean(ds.damage_profile.values[ds.depth.values > 0.75 * LENGTH]))
 
 
-# over 60 s in its set-up (85 s, 2026-12-25): the module's fixture runs a dense and a porous
-# trapped case of the shielding scene, which all its tests read
+# over 60 s in its set-up on a loaded machine (27 s quiet, 85 s loaded; 2026-12-25): the module's
+# fixture runs a dense and a porous trapped case of the shielding scene, which all its tests read
 def test_a_dense_sample_driven_above_eps_star_loses_two_thirds_of_its_bonds_throughout(runs):
     dense, _ = runs
     assert dense.attrs["end_reason"] == "settled"
