@@ -129,6 +129,45 @@ def _read_error(exc: OSError, what: str = "") -> None:
     )
 
 
+def _results_error(exc: OSError, what: str) -> None:
+    """An OSError on the results: a damaged netCDF file said as a read (``_read_error``),
+    anything else as the file system's refusal of ``what`` (exit 6 either way)."""
+    if _damaged(exc):
+        _read_error(exc)
+    _os_error(exc, what)
+
+
+def _load_with_estimate(load, estimate, file: Path):
+    """(plan, estimate) of an explore or material file: a bad file, or a plan whose cases
+    cannot be built, refused with its message (exit 2); a file that cannot be read, exit 6."""
+    from lsmstudy.study.spec import StudyError
+
+    try:
+        plan = load(file)
+    except StudyError as exc:  # ExploreError, CalibrateError, a file that cannot be read
+        _fail(str(exc))
+    except OSError as exc:
+        _os_error(exc, f"{file}: cannot read it")
+    try:
+        return plan, estimate(plan)
+    except StudyError as exc:
+        _fail(str(exc))
+
+
+def _echo_summary(study, summary) -> None:
+    """A run's counts, and each failed case's first line (run and converge)."""
+    from lsmstudy.study.provenance import failure_line
+    from lsmstudy.study.spec import plural
+
+    typer.echo(
+        f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
+        f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
+    )
+    for cid in summary.failed:
+        status, first = failure_line(study, cid)
+        typer.echo(f"  failed {cid} ({status}): {first}")
+
+
 def _refuse_foreign(file: Path, study, how: str = "", allow: bool = False):
     """The one refusal of a results folder another study file owns (exit 5); returns the
     folder's (state, record) where it is not refused (``allow``: run's --replace)."""

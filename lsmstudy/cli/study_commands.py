@@ -19,12 +19,13 @@ from lsmstudy.cli.common import (
     MaxMemory,
     _check_options,
     _damaged,
+    _echo_summary,
     _fail,
     _flyer_notes,
     _load,
     _os_error,
-    _read_error,
     _refuse_foreign,
+    _results_error,
     _scheduler_unreachable,
     _seconds,
     app,
@@ -116,7 +117,6 @@ def run_command(
     max_core_hours: MaxCoreHours = None,
 ) -> None:
     """Run a study's cases (what is not done yet) and write study.nc."""
-    from lsmstudy.study.provenance import failure_line
     from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy, run_study
     from lsmstudy.study.spec import plural
 
@@ -145,13 +145,7 @@ def run_command(
         _scheduler_unreachable(exc)
     except OSError as exc:
         _os_error(exc, f"{study_file}: cannot write the results in {study.output}")
-    typer.echo(
-        f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
-        f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
-    )
-    for cid in summary.failed:
-        status, first = failure_line(study, cid)
-        typer.echo(f"  failed {cid} ({status}): {first}")
+    _echo_summary(study, summary)
     if summary.failed:
         typer.echo(f"  (tracebacks in {study.cases_dir}/<id>.failed.json)")
     if summary.orphans:
@@ -294,9 +288,7 @@ def _study_nc(study: Path) -> Path:
     except StudyError as exc:
         _fail(str(exc))
     except OSError as exc:
-        if _damaged(exc):
-            _read_error(exc)
-        _os_error(exc, f"cannot read the results of {study}")
+        _results_error(exc, f"cannot read the results of {study}")
 
 
 @app.command(
@@ -332,9 +324,7 @@ def report_command(
     except ReportError as exc:
         _fail(str(exc))
     except OSError as exc:
-        if _damaged(exc):
-            _read_error(exc)
-        _os_error(exc, f"cannot write the report in {output or nc.parent}")
+        _results_error(exc, f"cannot write the report in {output or nc.parent}")
     for f in rep.figures:
         if f.skipped:
             typer.echo(f"not drawn: {f.name}: {f.skipped}")
@@ -403,9 +393,9 @@ def show_command(
     except (StudyError, ValueError) as exc:
         _fail(str(exc))
     except OSError as exc:
-        if _damaged(exc):
-            _read_error(exc)
-        _os_error(exc, f"cannot read {path}" + (f" or write {damage_map}" if damage_map else ""))
+        _results_error(
+            exc, f"cannot read {path}" + (f" or write {damage_map}" if damage_map else "")
+        )
     typer.echo(text)
     if fig:
         typer.echo(f"wrote {fig}")

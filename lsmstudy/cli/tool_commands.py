@@ -17,8 +17,10 @@ from lsmstudy.cli.common import (
     MAX_CORE_HOURS,
     MaxCoreHours,
     _check_options,
+    _echo_summary,
     _fail,
     _hours,
+    _load_with_estimate,
     _os_error,
     _progress_printer,
     _read_toml,
@@ -137,7 +139,7 @@ def converge_command(
     A case that fails (the energy guard at a large time step) is part of the measurement: it
     is shown as failed in the table and the exit code stays 0 once the report is written."""
     from lsmstudy.analysis.converge import costs_of, load_plan, report, run_plan
-    from lsmstudy.study.provenance import case_states, failure_line
+    from lsmstudy.study.provenance import case_states
     from lsmstudy.study.runner import StudyBusy
     from lsmstudy.study.spec import StudyError, plural
 
@@ -179,13 +181,7 @@ def converge_command(
                 _fail(f"{path}: {exc}", 4)
             except OSError as exc:
                 _os_error(exc, f"{path}: cannot write the results in {study.output}")
-            typer.echo(
-                f"{plural(len(summary.done), 'case')} done, {len(summary.failed)} failed, "
-                f"{len(summary.skipped)} already done; {summary.wall_time:.1f} s"
-            )
-            for cid in summary.failed:
-                status, first = failure_line(study, cid)
-                typer.echo(f"  failed {cid} ({status}): {first}")
+            _echo_summary(study, summary)
             failed_any |= bool(summary.failed)
             if summary.interrupted:
                 typer.echo("interrupted: finished cases are kept; run again to resume")
@@ -228,6 +224,7 @@ def calibrate_command(
     against source) and the fit's plot. Resumable: the cases run on the platform of 'run'."""
     from lsmstudy.analysis.calibrate import (
         CalibrateError,
+        _study,
         calibrate,
         check_diameters,
         estimate,
@@ -235,20 +232,8 @@ def calibrate_command(
         report,
     )
     from lsmstudy.study.runner import StudyBusy
-    from lsmstudy.study.spec import StudyError
 
-    try:
-        plan = load(file)
-    except StudyError as exc:  # CalibrateError, and a file that cannot be read
-        _fail(str(exc))
-    except OSError as exc:
-        _os_error(exc, f"{file}: cannot read it")
-    from lsmstudy.analysis.calibrate import _study
-
-    try:
-        est = estimate(plan)
-    except StudyError as exc:
-        _fail(str(exc))
+    plan, est = _load_with_estimate(load, estimate, file)
     stages = ", ".join(f"{s} {n} ({_seconds(c)})" for s, (n, c) in est["stages"].items())
     typer.echo(
         f"{file}: first round {est['cases']} cases, about {_seconds(est['first_round'])} of one "
@@ -302,19 +287,9 @@ def explore_command(
     from lsmstudy.analysis.explore import report
     from lsmstudy.study.explore import _study, estimate, explore, load, progress_line
     from lsmstudy.study.runner import SchedulerUnreachable, StudyBusy
-    from lsmstudy.study.spec import StudyError
 
     _check_options(scheduler)
-    try:
-        plan = load(file)
-    except StudyError as exc:  # ExploreError, and a file that cannot be read
-        _fail(str(exc))
-    except OSError as exc:
-        _os_error(exc, f"{file}: cannot read it")
-    try:
-        est = estimate(plan)
-    except StudyError as exc:
-        _fail(str(exc))
+    plan, est = _load_with_estimate(load, estimate, file)
     n = workers or (os.cpu_count() or 1)
     low, mean, high = est["per_case"]
     typer.echo(
